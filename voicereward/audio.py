@@ -1,0 +1,251 @@
+"""Loading, validating, resampling and noising audio.
+
+Everything that enters the toolkit as sound goes through :func:`load_audio`, which returns
+mono float32 samples at :data:`SAMPLE_RATE` (16 kHz, what every ASR engine here expects) or
+raises :class:`AudioError` with a message that says what is wrong with the input. All-silent
+audio is valid: it is the speech detector's job to call it "no speech".
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from math import gcd
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+from scipy.signal import resample_poly
+
+from voicereward.errors import UserError
+
+SAMPLE_RATE = 16000
+"""The sample rate (Hz) of every array this module returns."""
+
+MIN_SAMPLE_RATE = 1000
+MAX_SAMPLE_RATE = 384000
+"""Rates outside [MIN_SAMPLE_RATE, MAX_SAMPLE_RATE] are treated as a mistake, not as audio."""
+
+MAX_CHANNELS = 16
+
+AudioSource = str | os.PathLike | bytes | bytearray | memoryview | np.ndarray
+"""What :func:`load_audio` accepts: a path, the bytes of an audio file, or an array."""
+
+# Integer PCM arrays are scaled by their full-scale value; other dtypes are refused.
+_PCM_FULL_SCALE = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
+
+
+class AudioError(UserError):
+    """The audio given cannot be used (empty, unreadable, corrupt, too long, bad values...)."""
+
+
+def load_audio(
+    source: AudioSource,
+    sample_rate: int | None = None,
+    *,
+    max_seconds: float = 30.0,
+) -> np.ndarray:
+    """Load and validate audio, returning mono float32 samples at 16 kHz.
+
+    :param source: a path to an audio file (anything libsndfile reads: wav, flac, ogg...),
+        the raw bytes of such a file, or a numpy array of samples, shaped ``(frames,)`` or
+        ``(frames, channels)``, float or int16/int32 PCM.
+    :param sample_rate: the rate of ``source`` in Hz; required for arrays, ignored for files
+        (whose header carries the rate).
+    :param max_seconds: longest accepted duration; longer input raises :class:`AudioError`.
+    :return: 1-D float32 array at :data:`SAMPLE_RATE`; channels are averaged, other rates are
+        resampled with an anti-aliasing polyphase filter.
+    :raises AudioError: for empty, unreadable, truncated or corrupt input, NaN/inf samples, an
+        unsupported dtype, an absurd sample rate, or input longer than ``max_seconds``.
+    """
+    if isinstance(source, np.ndarray):
+        if sample_rate is None:
+            raise AudioError("an audio array needs its sample rate: pass sample_rate=<Hz>")
+        samples, rate = _array_to_float(source), _check_rate(sample_rate)
+    elif isinstance(source, (bytes, bytearray, memoryview)):
+        samples, rate = _read_file(io.BytesIO(bytes(source)), "the audio bytes", max_seconds)
+    elif isinstance(source, (str, os.PathLike)):
+        path = Path(source)
+        if not path.is_file():
+            raise AudioError(f"audio file not found: {path}")
+        samples, rate = _read_file(path, str(path), max_seconds)
+    else:
+        raise AudioError(
+            f"cannot read audio from a {type(source).__name__}: "
+            "give a file path, the bytes of an audio file, or a numpy array with sample_rate"
+        )
+    mono = _to_mono(samples)
+    _check_samples(mono, rate, max_seconds)
+    return resample(mono, rate, SAMPLE_RATE)
+
+
+def resample(samples: np.ndarray, from_rate: int, to_rate: int = SAMPLE_RATE) -> np.ndarray:
+    """Resample 1-D audio with an anti-aliased polyphase filter; returns float32."""
+    if from_rate == to_rate:
+        return samples.astype(np.float32, copy=False)
+    divisor = gcd(int(from_rate), int(to_rate))
+    resampled = resample_poly(samples.astype(np.float64), to_rate // divisor, from_rate // divisor)
+    return resampled.astype(np.float32)
+
+
+def save_audio(path: str | os.PathLike, samples: np.ndarray, sample_rate: int = SAMPLE_RATE):
+    """Write mono audio as a 16-bit PCM WAV file (byte-for-byte deterministic)."""
+    clipped = np.clip(np.asarray(samples, dtype=np.float64), -1.0, 1.0)
+    sf.write(str(path), clipped, sample_rate, subtype="PCM_16", format="WAV")
+
+
+def add_noise(audio: np.ndarray, snr_db: float, seed: int) -> np.ndarray:
+    """Mix white Gaussian noise into ``audio`` at a signal-to-noise ratio of ``snr_db``.
+
+    The signal power is the mean power of the whole clip (trim its silence first for an SNR
+    over speech only). The same ``seed`` gives the same noise.
+
+    :raises AudioError: if the clip is all zeros (its SNR is undefined).
+    """
+    samples = np.asarray(audio, dtype=np.float64)
+    signal_power = float(np.mean(samples**2)) if samples.size else 0.0
+    if signal_power == 0.0:
+        raise AudioError("cannot mix noise at an SNR into silent audio (its power is zero)")
+    noise_power = signal_power / (10.0 ** (snr_db / 10.0))
+    noise = np.random.default_rng(seed).standard_normal(samples.shape) * np.sqrt(noise_power)
+    return (samples + noise).astype(np.float32)
+
+
+def trim_silence(
+    audio: np.ndarray,
+    threshold_db: float = -40.0,
+    frame_seconds: float = 0.01,
+    sample_rate: int = SAMPLE_RATE,
+) -> np.ndarray:
+    """Cut leading and trailing frames quieter than ``threshold_db`` below the clip's peak.
+
+    A clip with nothing above the threshold comes back empty.
+    """
+    samples = np.asarray(audio, dtype=np.float32)
+    frame = max(1, int(frame_seconds * sample_rate))
+    peak = float(np.max(np.abs(samples))) if samples.size else 0.0
+    if peak == 0.0:
+        return samples[:0]
+    n_frames = -(-samples.size // frame)
+    padded = np.zeros(n_frames * frame, dtype=np.float32)
+    padded[: samples.size] = samples
+    frame_rms = np.sqrt(np.mean(padded.reshape(n_frames, frame) ** 2, axis=1))
+    loud = np.flatnonzero(frame_rms >= peak * 10.0 ** (threshold_db / 20.0))
+    if loud.size == 0:
+        return samples[:0]
+    return samples[loud[0] * frame : min(samples.size, (loud[-1] + 1) * frame)]
+
+
+def pad_silence(
+    audio: np.ndarray,
+    before_seconds: float,
+    after_seconds: float | None = None,
+    sample_rate: int = SAMPLE_RATE,
+) -> np.ndarray:
+    """Add silence before (and after; default: the same length) the clip."""
+    after_seconds = before_seconds if after_seconds is None else after_seconds
+    before = np.zeros(int(round(before_seconds * sample_rate)), dtype=np.float32)
+    after = np.zeros(int(round(after_seconds * sample_rate)), dtype=np.float32)
+    return np.concatenate([before, np.asarray(audio, dtype=np.float32), after])
+
+
+def _read_file(file: Path | io.BytesIO, name: str, max_seconds: float) -> tuple[np.ndarray, int]:
+    """Decode an audio file, refusing non-audio, truncated and over-long files."""
+    try:
+        with sf.SoundFile(file) as sound:
+            rate = _check_rate(sound.samplerate)
+            declared_frames = sound.frames
+            if declared_frames > max_seconds * rate:
+                raise AudioError(
+                    f"{name} is {declared_frames / rate:.1f} s long; the limit is "
+                    f"{max_seconds:g} s (raise max_seconds to accept it)"
+                )
+            samples = sound.read(dtype="float64", always_2d=True)
+    except sf.LibsndfileError as exc:
+        raise AudioError(f"{name} is not a readable audio file ({exc})") from exc
+    # libsndfile reports the frame count of the header; a shorter read means a cut-off file.
+    if samples.shape[0] < declared_frames:
+        raise AudioError(
+            f"{name} is truncated or corrupt: its header promises {declared_frames} frames "
+            f"but only {samples.shape[0]} could be read"
+        )
+    if _is_wav(file) and _wav_data_is_short(file):
+        raise AudioError(f"{name} is truncated: its data chunk is shorter than its header says")
+    return samples, rate
+
+
+def _is_wav(file: Path | io.BytesIO) -> bool:
+    head = _head_bytes(file, 12)
+    return head[:4] == b"RIFF" and head[8:12] == b"WAVE"
+
+
+def _head_bytes(file: Path | io.BytesIO, count: int) -> bytes:
+    if isinstance(file, io.BytesIO):
+        return file.getvalue()[:count]
+    with open(file, "rb") as handle:
+        return handle.read(count)
+
+
+def _wav_data_is_short(file: Path | io.BytesIO) -> bool:
+    """Whether a WAV's ``data`` chunk declares more bytes than the file holds.
+
+    libsndfile silently shortens such files to what is present, so a download or copy that
+    was cut off would otherwise pass as a shorter clip.
+    """
+    data = file.getvalue() if isinstance(file, io.BytesIO) else Path(file).read_bytes()
+    position = 12
+    while position + 8 <= len(data):
+        chunk_id = data[position : position + 4]
+        chunk_size = int.from_bytes(data[position + 4 : position + 8], "little")
+        if chunk_id == b"data":
+            # 0 and 0xFFFFFFFF mark a streamed WAV whose writer never knew the length.
+            if chunk_size in (0, 0xFFFFFFFF):
+                return False
+            return position + 8 + chunk_size > len(data)
+        position += 8 + chunk_size + (chunk_size & 1)
+    return False
+
+
+def _array_to_float(array: np.ndarray) -> np.ndarray:
+    """Float arrays pass through; int16/int32 PCM is scaled to [-1, 1]; the rest is refused."""
+    if np.issubdtype(array.dtype, np.floating):
+        return array.astype(np.float64)
+    if array.dtype in _PCM_FULL_SCALE:
+        return array.astype(np.float64) / _PCM_FULL_SCALE[array.dtype]
+    raise AudioError(
+        f"audio arrays must be float or int16/int32 PCM, not {array.dtype}: "
+        "convert with array.astype(numpy.float32) scaled to [-1, 1]"
+    )
+
+
+def _to_mono(samples: np.ndarray) -> np.ndarray:
+    """Average channels of a ``(frames, channels)`` array (or a ``(channels, frames)`` one)."""
+    if samples.ndim == 1:
+        return samples
+    if samples.ndim == 2:
+        frames_first = samples.shape[1] <= MAX_CHANNELS or samples.shape[0] > MAX_CHANNELS
+        return (samples if frames_first else samples.T).mean(axis=1)
+    raise AudioError(f"audio must be 1-D or (frames, channels), got shape {samples.shape}")
+
+
+def _check_rate(sample_rate: int) -> int:
+    if not isinstance(sample_rate, (int, np.integer)) or isinstance(sample_rate, bool):
+        raise AudioError(f"sample rate must be an integer number of Hz, got {sample_rate!r}")
+    if not MIN_SAMPLE_RATE <= sample_rate <= MAX_SAMPLE_RATE:
+        raise AudioError(
+            f"sample rate {sample_rate} Hz is outside {MIN_SAMPLE_RATE}-{MAX_SAMPLE_RATE} Hz: "
+            "pass the rate the audio was recorded at"
+        )
+    return int(sample_rate)
+
+
+def _check_samples(mono: np.ndarray, rate: int, max_seconds: float) -> None:
+    if mono.size == 0:
+        raise AudioError("the audio is empty (zero samples)")
+    if not np.all(np.isfinite(mono)):
+        raise AudioError("the audio contains NaN or infinite samples")
+    if mono.size > max_seconds * rate:
+        raise AudioError(
+            f"the audio is {mono.size / rate:.1f} s long; the limit is {max_seconds:g} s "
+            "(raise max_seconds to accept it)"
+        )
