@@ -47,13 +47,13 @@ from __future__ import annotations
 
 import csv
 import gzip
+import importlib.util
 import io
 import os
 import re
 import tempfile
 from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
-import importlib.util
 from pathlib import Path
 
 from voicereward.errors import UserError
@@ -453,7 +453,7 @@ def write_atomic(path: str | os.PathLike, text: str) -> Path:
 
 
 def load_dataset(path: str | os.PathLike | None = None) -> list[Phrase]:
-    """Read the feedback-phrase dataset (default: the committed ``corpora/feedback_phrases.csv``)."""
+    """Read the feedback-phrase dataset (default: ``corpora/feedback_phrases.csv``)."""
     file = Path(path) if path is not None else DATASET_PATH
     phrases = []
     for number, row in enumerate(_read_csv(file, DATASET_FIELDS), 2):
