@@ -115,3 +115,132 @@ def dataset_show(as_json: bool, path: str | None) -> None:
 # --- asr (voicereward.asr) ---------------------------------------------------------------
 # --- sentiment / reward / eval (voicereward.sentiment, .reward, .evaluation) -------------
 # --- images / train (voicereward.images, .env, .dqn) -------------------------------------
+# --- reward / eval (voicereward.reward, .evaluation) -------------------------------------
+
+_asr_option = click.option(
+    "--asr",
+    "asr_engine",
+    default="whisper",
+    show_default=True,
+    help="ASR engine: whisper, vosk or pocketsphinx.",
+)
+_sentiment_option = click.option(
+    "--sentiment-model",
+    default=None,
+    help="Sentiment model: the embedded MiniLM head (default), 'vader', or a Hugging Face "
+    "sequence-classification checkpoint path or hub id.",
+)
+
+
+@main.command("reward")
+@click.argument("files", nargs=-1, required=True, type=click.Path())
+@_asr_option
+@_sentiment_option
+@click.option("--scale", default=1.0, show_default=True, help="Multiplier on the score.")
+@click.option(
+    "--min-confidence",
+    type=float,
+    default=None,
+    help="Give no feedback when the ASR confidence is below this.",
+)
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per line.")
+@friendly_errors
+def reward_command(
+    files: tuple[str, ...],
+    asr_engine: str,
+    sentiment_model: str | None,
+    scale: float,
+    min_confidence: float | None,
+    as_json: bool,
+) -> None:
+    """Transcript and feedback value of each audio FILE (the models load once)."""
+    import json
+
+    from voicereward.reward import VoiceFeedback
+
+    feedback = VoiceFeedback(
+        asr_engine, sentiment_model, scale=scale, min_confidence=min_confidence
+    )
+    for path in files:
+        result = feedback(path)
+        if as_json:
+            record = {"path": path, "text": result.transcript, **result.to_dict()}
+            click.echo(json.dumps(record))
+        else:
+            value = "none" if result.reward is None else f"{result.reward:+.3f}"
+            why = f"  ({result.reason})" if result.reason else ""
+            click.echo(f"{path}\t{value}\t{result.transcript!r}{why}")
+
+
+@main.command("eval")
+@click.option(
+    "--manifest",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="CSV of your own recordings (columns path,text,label,voice,condition; paths "
+    "relative to the CSV). Default: speak the dataset with synthesized voices.",
+)
+@click.option(
+    "--voices",
+    default=None,
+    help="Comma-separated espeak-ng voices for the synthesized set (default: en-us,en-gb,"
+    "en-us+f3).",
+)
+@click.option(
+    "--snr",
+    "snrs",
+    multiple=True,
+    default=("clean", "10"),
+    show_default=True,
+    help="Noise conditions of the synthesized set: 'clean' or an SNR in dB (repeatable).",
+)
+@_asr_option
+@_sentiment_option
+@click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
+@click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
+@click.option("--mistakes", is_flag=True, help="Also list every clip the pipeline got wrong.")
+@friendly_errors
+def eval_command(
+    manifest: str | None,
+    voices: str | None,
+    snrs: tuple[str, ...],
+    asr_engine: str,
+    sentiment_model: str | None,
+    runs: int,
+    as_json: bool,
+    mistakes: bool,
+) -> None:
+    """Measure ASR, sentiment and end-to-end recognition rates (paper: 86% / 96%)."""
+    import json
+    import tempfile
+
+    from tqdm import tqdm
+
+    from voicereward import evaluation
+    from voicereward.reward import VoiceFeedback
+
+    try:
+        snrs_db = [None if s == "clean" else float(s) for s in snrs]
+    except ValueError as exc:
+        raise click.BadParameter(f"--snr takes 'clean' or a number of dB ({exc})") from exc
+    feedback = VoiceFeedback(asr_engine, sentiment_model)
+    with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
+        if manifest:
+            clips = evaluation.read_manifest(manifest)
+        else:
+            click.echo("synthesizing the dataset...", err=True)
+            voice_list = voices.split(",") if voices else None
+            clips = evaluation.synthesize_dataset(scratch, voice_list, snrs_db)
+        with tqdm(total=len(clips) * runs, unit="clip", file=sys.stderr) as bar:
+            result = evaluation.evaluate(feedback, clips, runs=runs, progress=bar.update)
+    if not mistakes:
+        result.pop("mistakes")
+    if as_json:
+        click.echo(json.dumps(result, indent=1))
+    else:
+        click.echo(evaluation.format_report(result))
+        for m in result.get("mistakes", []):
+            click.echo(
+                f"  {m['voice']}/{m['condition']}: {m['text']!r} -> "
+                f"{m['transcript']!r} reward={m['reward']} {m['reason'] or ''}"
+            )

@@ -1,0 +1,82 @@
+"""The manifest reader's errors and the evaluation figures (with stand-in components)."""
+
+from __future__ import annotations
+
+import pytest
+
+from voicereward import evaluation
+from voicereward.evaluation import Clip, ManifestError
+from voicereward.reward import Feedback
+
+HEADER = "path,text,label,voice,condition\n"
+
+
+def write_manifest(tmp_path, body: str, header: str = HEADER, files=("a.wav",)):
+    for name in files:
+        (tmp_path / name).write_bytes(b"RIFF")
+    path = tmp_path / "manifest.csv"
+    path.write_text(header + body, encoding="utf-8")
+    return path
+
+
+def test_manifest_paths_are_relative_to_the_csv(tmp_path):
+    path = write_manifest(tmp_path, "a.wav,Well done,1,me,kitchen\n")
+    (clip,) = evaluation.read_manifest(path)
+    assert clip == Clip(tmp_path / "a.wav", "Well done", 1, "me", "kitchen")
+
+
+def test_manifest_missing_csv(tmp_path):
+    with pytest.raises(ManifestError, match="not found.*voicereward synth"):
+        evaluation.read_manifest(tmp_path / "nope.csv")
+
+
+def test_manifest_bad_header(tmp_path):
+    path = write_manifest(tmp_path, "a.wav,Well done,1\n", header="file,text,label\n")
+    with pytest.raises(ManifestError, match=r"lacks column\(s\) \['path', 'voice', 'condition'\]"):
+        evaluation.read_manifest(path)
+
+
+@pytest.mark.parametrize("label", ["good", "0", "2", ""])
+def test_manifest_bad_label(tmp_path, label):
+    path = write_manifest(tmp_path, f"a.wav,Well done,{label},me,clean\n")
+    with pytest.raises(ManifestError, match="line 2: label must be 1 or -1"):
+        evaluation.read_manifest(path)
+
+
+def test_manifest_missing_audio_file_names_every_bad_line(tmp_path):
+    path = write_manifest(
+        tmp_path, "a.wav,Well done,1,me,clean\nb.wav,Try again,-1,me,clean\nc.wav,Bad,-1,x,y\n"
+    )
+    with pytest.raises(ManifestError, match="line 3: audio file .*b.wav.*line 4"):
+        evaluation.read_manifest(path)
+
+
+def fb(transcript: str, score: float | None, reward: float | None) -> Feedback:
+    reason = None if reward is not None else "no speech detected"
+    return Feedback(transcript, score, reward, None, reason, "a", "s", 0.1, 0.01, 0.11)
+
+
+def test_summarize_counts_each_rate_over_the_right_clips(tmp_path):
+    clips = [
+        Clip(tmp_path / "1", "That's right", 1, "v1", "clean"),
+        Clip(tmp_path / "2", "Try again", -1, "v1", "clean"),
+        Clip(tmp_path / "3", "Try again", -1, "v2", "snr10"),
+        Clip(tmp_path / "4", "Well done", 1, "v2", "snr10"),
+    ]
+    feedbacks = [
+        fb("that is right.", 0.7, 0.7),  # exact after normalisation
+        fb("try a gain", -0.4, -0.4),  # ASR wrong, sign right
+        fb("", None, None),  # nothing heard
+        fb("well done", -0.2, -0.2),  # ASR right, sentiment wrong
+    ]
+    reference = {"That's right": 0.9, "Try again": -0.5, "Well done": 0.8}
+    result = evaluation.summarize(clips, feedbacks, reference)
+    assert result["n"] == 4
+    assert result["asr_sentence_rate"] == pytest.approx(2 / 4)
+    assert result["sentiment_rate"] == pytest.approx(1.0)
+    assert result["sentiment_asr_rate"] == pytest.approx(2 / 3)
+    assert result["end_to_end_sign_rate"] == pytest.approx(2 / 4)
+    assert result["none_rate"] == pytest.approx(1 / 4)
+    assert result["by_condition"]["snr10"]["none_rate"] == pytest.approx(0.5)
+    assert result["by_voice_condition"]["v1/clean"]["end_to_end_sign_rate"] == 1.0
+    assert len(result["mistakes"]) == 3
