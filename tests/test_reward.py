@@ -26,13 +26,14 @@ class FakeASR:
     def __init__(self, texts: dict[int, tuple[str, float | None]]):
         self.texts = texts
 
-    def transcribe(self, audio):
+    def transcribe(self, audio, sample_rate=None):
+        assert sample_rate == SAMPLE_RATE
         text, confidence = self.texts[len(audio)]
         reason = None if text else "no speech detected"
         return Transcript(text, confidence, self.name, 0.01, reason)
 
-    def transcribe_batch(self, audios):
-        return [self.transcribe(a) for a in audios]
+    def transcribe_batch(self, audios, sample_rate=None):
+        return [self.transcribe(a, sample_rate) for a in audios]
 
 
 class FakeSentiment:
@@ -99,10 +100,10 @@ def test_invalid_audio_raises_when_strict():
 
 def test_a_failing_engine_gives_none_for_that_clip_only():
     class Flaky(FakeASR):
-        def transcribe(self, audio):
+        def transcribe(self, audio, sample_rate=None):
             if len(audio) == 16001:
                 raise RuntimeError("decoder exploded")
-            return super().transcribe(audio)
+            return super().transcribe(audio, sample_rate)
 
     feedback = VoiceFeedback(Flaky({16000: ("well done", None)}), FakeSentiment())
     ok, broken = feedback.batch([clip(16000), clip(16001)], sample_rate=SAMPLE_RATE)

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
-from voicereward.audio import AudioError, load_audio
+from voicereward.audio import SAMPLE_RATE, AudioError, load_audio
 
 log = logging.getLogger(__name__)
 
@@ -36,9 +36,11 @@ log = logging.getLogger(__name__)
 class _Transcriber(Protocol):
     name: str
 
-    def transcribe(self, audio: Any) -> Any: ...
+    def transcribe(self, audio: Any, sample_rate: int | None = None) -> Any: ...
 
-    def transcribe_batch(self, audios: Sequence[Any]) -> list[Any]: ...
+    def transcribe_batch(
+        self, audios: Sequence[Any], sample_rate: int | None = None
+    ) -> list[Any]: ...
 
 
 class _Scorer(Protocol):
@@ -172,7 +174,7 @@ class VoiceFeedback:
         if not samples:
             return {}
         try:
-            return dict(zip(valid, self.asr.transcribe_batch(samples), strict=True))
+            return dict(zip(valid, self.asr.transcribe_batch(samples, SAMPLE_RATE), strict=True))
         except Exception as exc:  # an engine failure on a batch: retry one by one
             if self.strict:
                 raise
@@ -180,7 +182,7 @@ class VoiceFeedback:
         transcripts = {}
         for i, audio in zip(valid, samples, strict=True):
             try:
-                transcripts[i] = self.asr.transcribe(audio)
+                transcripts[i] = self.asr.transcribe(audio, SAMPLE_RATE)
             except Exception as exc:
                 results[i] = self._no_feedback(f"ASR failed: {exc}", start, exc)
         return transcripts
