@@ -1,0 +1,134 @@
+"""Feedback schedules and simulated trainers (with fake language functions)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from voicereward.errors import UserError
+from voicereward.feedback import (
+    FeedbackSchedule,
+    OracleTrainer,
+    TextTrainer,
+    VoiceTrainer,
+    make_trainer,
+)
+
+
+@dataclass(frozen=True)
+class FakePhrase:
+    text: str
+    label: int
+
+
+PHRASES = [FakePhrase("well done", 1), FakePhrase("fine", 1), FakePhrase("try again", -1)]
+SCORES = {"well done": 0.8, "fine": 0.6, "try again": -0.5}
+
+
+def test_no_schedule_gives_no_feedback():
+    assert FeedbackSchedule("none").episodes(20_000).size == 0
+
+
+def test_consec_gives_100_consecutive_feedbacks_from_the_start():
+    episodes = FeedbackSchedule("consec").episodes(20_000)
+    np.testing.assert_array_equal(episodes, np.arange(100))
+
+
+def test_prdc_gives_10_feedbacks_every_2000_episodes_100_in_all():
+    episodes = FeedbackSchedule("prdc").episodes(20_000)
+    assert len(episodes) == 100
+    expected = [start + k for start in range(0, 20_000, 2000) for k in range(10)]
+    np.testing.assert_array_equal(episodes, expected)
+
+
+def test_schedule_count_and_period_are_parameters():
+    prdc = FeedbackSchedule("prdc", total=6, period=50, per_period=4)
+    np.testing.assert_array_equal(prdc.episodes(1000), [0, 1, 2, 3, 50, 51])
+    consec = FeedbackSchedule("consec", total=7)
+    assert consec.mask(5).sum() == 5  # a short run holds fewer than total
+    assert consec.mask(30).sum() == 7
+    np.testing.assert_array_equal(
+        FeedbackSchedule("prdc", total=100, period=2000).episodes(3000),
+        list(range(10)) + list(range(2000, 2010)),
+    )
+
+
+def test_bad_schedules_are_user_errors():
+    with pytest.raises(UserError):
+        FeedbackSchedule("sometimes")
+    with pytest.raises(UserError):
+        FeedbackSchedule("prdc", period=5, per_period=6)
+
+
+def test_oracle_is_exact():
+    oracle = OracleTrainer()
+    assert oracle(True) == 1.0 and oracle(False) == -1.0
+    assert "oracle" in oracle.label
+
+
+def test_text_trainer_scores_a_phrase_of_the_right_polarity_and_memoises():
+    calls = []
+
+    def score(text):
+        calls.append(text)
+        return SCORES[text]
+
+    trainer = TextTrainer(score, PHRASES, seed=0)
+    positives = {trainer(True) for _ in range(50)}
+    negatives = {trainer(False) for _ in range(20)}
+    assert positives == {0.8, 0.6}
+    assert negatives == {-0.5}
+    assert len(calls) == 3  # each phrase scored once
+    assert "text" in trainer.label and "no ASR" in trainer.label
+
+
+def test_text_trainer_is_reproducible_by_seed():
+    def draw(seed):
+        trainer = TextTrainer(SCORES.__getitem__, PHRASES, seed=seed)
+        return [trainer(True) for _ in range(20)]
+
+    assert draw(1) == draw(1)
+    assert draw(1) != draw(2)
+
+
+def test_voice_trainer_runs_each_clip_through_the_pipeline_once():
+    spoken = []
+
+    def speak(text, voice):
+        spoken.append((voice, text))
+        return np.full(160, SCORES[text] * (0.5 if voice == "soft" else 1.0), dtype=np.float32)
+
+    def to_reward(audio):
+        # A fake pipeline that fails to understand the soft voice's negative phrase.
+        value = float(audio[0])
+        return None if value == -0.25 else value
+
+    trainer = VoiceTrainer(speak, to_reward, PHRASES, ["loud", "soft"], seed=0)
+    values = [trainer(False) for _ in range(40)]
+    assert set(values) == {-0.5, None}  # misrecognition reaches the agent as "no feedback"
+    assert sorted(spoken) == [("loud", "try again"), ("soft", "try again")]
+    trainer.precompute()
+    assert len(spoken) == 6 and len(set(spoken)) == 6
+    assert "ASR" in trainer.label
+
+
+def test_voice_trainers_can_share_a_clip_cache():
+    calls = []
+
+    def speak(text, voice):
+        calls.append(text)
+        return np.zeros(1)
+
+    cache = {}
+    for seed in range(3):
+        trainer = VoiceTrainer(speak, lambda audio: 1.0, PHRASES, ["v"], seed=seed, cache=cache)
+        trainer.precompute()
+    assert len(calls) == 3
+
+
+def test_trainers_need_both_polarities_and_known_kinds():
+    with pytest.raises(UserError):
+        TextTrainer(SCORES.__getitem__, PHRASES[:2])
+    with pytest.raises(UserError):
+        make_trainer("telepathy")
+    assert isinstance(make_trainer("oracle"), OracleTrainer)

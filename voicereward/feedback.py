@@ -1,0 +1,244 @@
+"""Who gives the agent feedback, and when (section 4.2 of the paper).
+
+**When: schedules.** A :class:`FeedbackSchedule` picks the training episodes in which the human
+speaks. In such an episode the trainer gives one feedback, after the robot's first action,
+having seen the next state (Algorithm 1: ``r_t <- r_t + f_t``):
+
+- ``none``: no feedback (the baseline DQN);
+- ``consec`` (Consec-VF): ``total`` (100) feedbacks in the first ``total`` episodes;
+- ``prdc`` (Prdc-VF): ``per_period`` (10) feedbacks at the start of every ``period`` (2,000)
+  episodes, at most ``total`` (100) in all.
+
+**Who: trainers.** A trainer is a callable ``trainer(target_reached) -> float | None``: a human
+who says a *positive* dataset phrase when the table is balanced and a *negative* one
+otherwise. ``None`` means the feedback was not understood: the agent then learns from the
+environment's reward alone, as in the paper. Three kinds, each labelled by what it really is:
+
+- :class:`OracleTrainer`: exact +1 / -1, no language at all;
+- :class:`TextTrainer`: the sentiment score of the phrase *text* (no speech, no ASR);
+- :class:`VoiceTrainer`: the phrase spoken by a synthetic voice and passed through the whole
+  audio -> ASR -> sentiment pipeline, so recognition and sentiment errors reach the agent.
+
+Trainers take their language functions as arguments (easy to test, easy to swap); the
+factories :func:`text_trainer`, :func:`voice_trainer` and :func:`make_trainer` build the
+default ones from :mod:`voicereward.corpora`, :mod:`voicereward.sentiment`,
+:mod:`voicereward.tts` and :mod:`voicereward.reward`, imported only when called. Scores are
+memoised per phrase (text) or per (voice, phrase) clip (voice): the pipeline is deterministic,
+so a clip is synthesised and recognised once, however often it is drawn.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, MutableMapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from voicereward.errors import UserError
+
+FEEDBACK_KINDS = ("none", "consec", "prdc")
+TRAINER_KINDS = ("oracle", "text", "voice")
+
+
+@dataclass(frozen=True)
+class FeedbackSchedule:
+    """Which episodes get one feedback each.
+
+    :param kind: ``"none"``, ``"consec"`` or ``"prdc"``
+    :param total: feedbacks in a whole run (Table 3: 100)
+    :param period: ``prdc`` only: episodes from one burst of feedback to the next
+    :param per_period: ``prdc`` only: feedbacks in each burst, in consecutive episodes
+    """
+
+    kind: str = "none"
+    total: int = 100
+    period: int = 2000
+    per_period: int = 10
+
+    def __post_init__(self) -> None:
+        if self.kind not in FEEDBACK_KINDS:
+            raise UserError(f"unknown feedback schedule {self.kind!r}; use one of {FEEDBACK_KINDS}")
+        if self.total < 0 or self.period < 1 or not 0 <= self.per_period <= self.period:
+            raise UserError(
+                "feedback schedule needs total >= 0, period >= 1 and 0 <= per_period <= period"
+            )
+
+    def episodes(self, n_episodes: int) -> np.ndarray:
+        """Sorted 0-based indices of the episodes with feedback, among ``n_episodes``."""
+        if self.kind == "none":
+            chosen = np.empty(0, dtype=np.int64)
+        elif self.kind == "consec":
+            chosen = np.arange(min(self.total, n_episodes))
+        else:
+            starts = np.arange(0, n_episodes, self.period)
+            chosen = (starts[:, None] + np.arange(self.per_period)[None, :]).ravel()
+            chosen = chosen[chosen < n_episodes][: self.total]
+        return chosen.astype(np.int64)
+
+    def mask(self, n_episodes: int) -> np.ndarray:
+        """Boolean array, True for each episode with feedback."""
+        mask = np.zeros(n_episodes, dtype=bool)
+        mask[self.episodes(n_episodes)] = True
+        return mask
+
+
+class FeedbackTrainer(Protocol):
+    """A (simulated) human: turns the outcome the human saw into a feedback value or None."""
+
+    label: str
+
+    def __call__(self, target_reached: bool) -> float | None: ...
+
+
+class PhraseLike(Protocol):
+    """What a trainer needs of a dataset phrase (:class:`voicereward.corpora.Phrase`)."""
+
+    text: str
+    label: int
+
+
+def _split_by_label(phrases: Sequence[PhraseLike]) -> tuple[list[str], list[str]]:
+    positive = [p.text for p in phrases if p.label > 0]
+    negative = [p.text for p in phrases if p.label < 0]
+    if not positive or not negative:
+        raise UserError("a feedback trainer needs both positive and negative phrases")
+    return positive, negative
+
+
+class OracleTrainer:
+    """Exact feedback: ``+value`` when the target was reached, ``-value`` otherwise.
+
+    :param value: magnitude of the feedback
+    """
+
+    label = "oracle: exact +/-1, no speech and no sentiment analysis"
+
+    def __init__(self, value: float = 1.0) -> None:
+        self.value = value
+
+    def __call__(self, target_reached: bool) -> float:
+        return self.value if target_reached else -self.value
+
+
+class TextTrainer:
+    """Feedback = sentiment of a random positive/negative phrase's text.
+
+    :param score_text: text -> score in [-1, 1]
+    :param phrases: the feedback dataset (needs both labels)
+    :param seed: seeds the trainer's own choice of phrases
+    """
+
+    label = "text: sentiment of the phrase text (no speech, no ASR)"
+
+    def __init__(
+        self, score_text: Callable[[str], float], phrases: Sequence[PhraseLike], seed: int = 0
+    ) -> None:
+        self.score_text = score_text
+        self.positive, self.negative = _split_by_label(phrases)
+        self.rng = np.random.default_rng(seed)
+        self.scores: dict[str, float] = {}
+
+    def score(self, text: str) -> float:
+        """The (memoised) sentiment score of a phrase."""
+        if text not in self.scores:
+            self.scores[text] = float(self.score_text(text))
+        return self.scores[text]
+
+    def __call__(self, target_reached: bool) -> float:
+        pool = self.positive if target_reached else self.negative
+        return self.score(pool[self.rng.integers(len(pool))])
+
+
+class VoiceTrainer:
+    """Feedback = a random phrase spoken by a random voice, through the audio pipeline.
+
+    :param speak: ``(text, voice) -> audio`` (16 kHz float samples)
+    :param to_reward: ``audio -> value in [-1, 1]``, or None when not understood
+    :param phrases: the feedback dataset (needs both labels)
+    :param voices: voice names ``speak`` accepts
+    :param seed: seeds the trainer's own choice of phrases and voices
+    :param cache: ``(voice, text) -> value`` memo; pass one shared mapping to reuse clips
+        across trainers (the pipeline is deterministic)
+    """
+
+    label = "voice: synthesized speech -> ASR -> sentiment (the full to_reward pipeline)"
+
+    def __init__(
+        self,
+        speak: Callable[[str, str], np.ndarray],
+        to_reward: Callable[[np.ndarray], float | None],
+        phrases: Sequence[PhraseLike],
+        voices: Sequence[str],
+        seed: int = 0,
+        cache: MutableMapping[tuple[str, str], float | None] | None = None,
+    ) -> None:
+        if not voices:
+            raise UserError("the voice trainer needs at least one voice")
+        self.speak = speak
+        self.to_reward = to_reward
+        self.positive, self.negative = _split_by_label(phrases)
+        self.voices = list(voices)
+        self.rng = np.random.default_rng(seed)
+        self.cache = {} if cache is None else cache
+
+    def clip_value(self, voice: str, text: str) -> float | None:
+        """The pipeline's output for one (voice, phrase) clip, computed once."""
+        key = (voice, text)
+        if key not in self.cache:
+            value = self.to_reward(self.speak(text, voice))
+            self.cache[key] = None if value is None else float(value)
+        return self.cache[key]
+
+    def precompute(self) -> None:
+        """Run every (voice, phrase) clip through the pipeline now, e.g. before timing."""
+        for voice in self.voices:
+            for text in self.positive + self.negative:
+                self.clip_value(voice, text)
+
+    def __call__(self, target_reached: bool) -> float | None:
+        pool = self.positive if target_reached else self.negative
+        text = pool[self.rng.integers(len(pool))]
+        voice = self.voices[self.rng.integers(len(self.voices))]
+        return self.clip_value(voice, text)
+
+
+# --- default trainers, built from the project's own modules on demand ------------------------
+
+
+def text_trainer(seed: int = 0, sentiment: str | None = None) -> TextTrainer:
+    """A :class:`TextTrainer` on the feedback dataset with the default sentiment model."""
+    from voicereward.corpora import load_dataset
+    from voicereward.sentiment import load_sentiment
+
+    return TextTrainer(load_sentiment(sentiment).score, load_dataset(), seed)
+
+
+def voice_trainer(
+    seed: int = 0,
+    voices: Sequence[str] | None = None,
+    cache: MutableMapping[tuple[str, str], float | None] | None = None,
+) -> VoiceTrainer:
+    """A :class:`VoiceTrainer`: dataset phrases, the default synthetic voices, ``to_reward``."""
+    from voicereward import reward, tts
+    from voicereward.corpora import load_dataset
+
+    return VoiceTrainer(
+        tts.synthesize,
+        reward.to_reward,
+        load_dataset(),
+        list(voices or tts.DEFAULT_VOICES),
+        seed,
+        cache,
+    )
+
+
+def make_trainer(kind: str, seed: int = 0) -> FeedbackTrainer:
+    """The default trainer of a kind: ``"oracle"``, ``"text"`` or ``"voice"``."""
+    if kind == "oracle":
+        return OracleTrainer()
+    if kind == "text":
+        return text_trainer(seed)
+    if kind == "voice":
+        return voice_trainer(seed)
+    raise UserError(f"unknown trainer {kind!r}; use one of {TRAINER_KINDS}")
