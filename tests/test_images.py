@@ -89,3 +89,14 @@ def test_contact_sheet_has_a_row_per_state():
     width, height = sheet.size
     assert height >= len(STATES) * IMAGE_SHAPE[0]
     assert width >= 2 * IMAGE_SHAPE[1]
+
+
+def test_cli_images_writes_a_loadable_sample_set_and_contact_sheet(tmp_path):
+    from click.testing import CliRunner
+
+    from voicereward.cli import main
+
+    result = CliRunner().invoke(main, ["images", "--out", str(tmp_path), "--per-class", "2"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "contact_sheet.png").is_file()
+    assert load_image_folder(tmp_path).counts() == {name: 2 for name in STATES}

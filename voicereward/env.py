@@ -74,7 +74,9 @@ class ImageConfig:
     :param folder: a folder of real images with one sub-folder per state; ``None`` renders
     :param train_per_class: rendered training images per state
     :param test_per_class: rendered held-out images per state
-    :param nuisance: rendered nuisance variation, 0 (clean, easy) to 1 (full)
+    :param nuisance: rendered nuisance variation, 0 (clean, easy) to 1 (heavy); the default
+        0.5 is what the default small CNN learns to see through from 200 images per state
+        within the paper's 20,000 episodes (at 1.0 it mostly does not)
     :param seed: fixes the rendered images, or the split of a folder
     :param test_fraction: held-out share of a folder's images
     """
@@ -82,7 +84,7 @@ class ImageConfig:
     folder: str | None = None
     train_per_class: int = 200
     test_per_class: int = 100
-    nuisance: float = 1.0
+    nuisance: float = 0.5
     seed: int = 0
     test_fraction: float = 0.3
 

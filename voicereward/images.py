@@ -82,10 +82,10 @@ class SceneConfig:
     table_length_cm: float = 31.0
     table_width_cm: float = 23.0
     table_thickness_cm: float = 6.0
-    level_cm: float = 3.0
+    level_cm: float = 5.0
     camera_height_cm: float = 18.0
     camera_back_cm: float = 22.0
-    camera_pitch_deg: float = 35.0
+    camera_pitch_deg: float = 30.0
     horizontal_fov_deg: float = 60.9
 
 

@@ -1,0 +1,154 @@
+"""The interactive DQN: Table 3 defaults, learnability, feedback, options, checkpoints."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from voicereward.dqn import (
+    OPTIMIZERS,
+    DQNConfig,
+    QNetwork,
+    is_converged,
+    load_checkpoint,
+    per_state_accuracy,
+    save_checkpoint,
+    train,
+)
+from voicereward.env import ImageConfig, TableTaskConfig, load_images
+from voicereward.errors import UserError
+from voicereward.feedback import OracleTrainer
+
+# The "easy image setting": one clean canonical view per state (like SB3's identity env).
+EASY = TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=4, nuisance=0.0))
+EASY_IMAGES = load_images(EASY.images)
+
+
+def easy(**changes) -> DQNConfig:
+    return DQNConfig(task=EASY, **changes)
+
+
+def test_defaults_are_table_3_and_algorithm_1():
+    config = DQNConfig()
+    assert config.learning_rate == 0.001
+    assert config.gamma == 0.9
+    assert config.epsilon == 0.2
+    assert config.episodes == 20_000
+    assert config.voice_feedbacks == 100
+    assert config.target_sync_steps == 5
+    assert config.replay_size == 0  # one gradient step per transition, no replay
+    assert config.convergence_threshold == 0.95
+
+
+def test_a_few_thousand_steps_reach_the_optimal_policy_on_easy_images():
+    result = train(easy(episodes=2500, optimizer="adam", seed=0), images=EASY_IMAGES)
+    assert result.steps < 6000
+    assert result.per_state_accuracy == {s: 1.0 for s in result.per_state_accuracy}
+    assert result.converged
+
+
+def test_an_untrained_network_is_not_converged():
+    accuracy = per_state_accuracy(QNetwork(), EASY_IMAGES.test, EASY)
+    assert not is_converged(accuracy, 0.95)
+    assert is_converged({"a": 0.95, "b": 1.0}, 0.95) and not is_converged({"a": 0.94}, 0.95)
+
+
+@pytest.mark.parametrize("optimizer", OPTIMIZERS)
+def test_every_optimizer_trains(optimizer):
+    result = train(easy(episodes=30, optimizer=optimizer), images=EASY_IMAGES)
+    assert result.steps >= 30
+    assert np.isfinite(result.episode_losses).all()
+
+
+def test_training_is_reproducible_by_seed():
+    first = train(easy(episodes=40, seed=3), images=EASY_IMAGES)
+    again = train(easy(episodes=40, seed=3), images=EASY_IMAGES)
+    other = train(easy(episodes=40, seed=4), images=EASY_IMAGES)
+    np.testing.assert_array_equal(first.episode_losses, again.episode_losses)
+    assert not np.array_equal(first.episode_losses, other.episode_losses)
+
+
+def test_feedback_is_added_to_the_reward_in_scheduled_episodes_only():
+    base = train(easy(episodes=30, seed=1), images=EASY_IMAGES)
+    loud = OracleTrainer(value=50.0)  # so large it dominates the squared TD error
+    spoken = train(
+        easy(episodes=30, seed=1, feedback="consec", voice_feedbacks=10),
+        trainer=loud,
+        images=EASY_IMAGES,
+    )
+    assert spoken.feedback_episodes == spoken.feedback_given == 10
+    assert set(np.abs(spoken.feedback_values)) == {50.0}
+    assert spoken.episode_losses[0] > 100 * base.episode_losses[0]
+    assert spoken.summary()["trainer"] == loud.label
+
+
+def test_not_understood_feedback_changes_nothing():
+    class Mumbler:
+        label = "never understood"
+
+        def __call__(self, target_reached):
+            return None
+
+    base = train(easy(episodes=20, seed=2), images=EASY_IMAGES)
+    mumbled = train(
+        easy(episodes=20, seed=2, feedback="prdc", feedback_period=10, feedback_per_period=3),
+        trainer=Mumbler(),
+        images=EASY_IMAGES,
+    )
+    assert mumbled.feedback_episodes == 6 and mumbled.feedback_given == 0
+    np.testing.assert_array_equal(base.episode_losses, mumbled.episode_losses)
+
+
+def test_a_feedback_schedule_without_trainer_is_a_user_error():
+    with pytest.raises(UserError, match="needs a trainer"):
+        train(easy(episodes=5, feedback="consec"), images=EASY_IMAGES)
+    with pytest.raises(UserError):
+        DQNConfig(optimizer="rmsprop")
+
+
+def test_replay_buffer_option_trains_on_minibatches():
+    result = train(easy(episodes=40, replay_size=64, batch_size=8), images=EASY_IMAGES)
+    losses = result.episode_losses
+    assert np.isnan(losses[0]) and np.isfinite(losses[-1])  # no loss before a batch is stored
+
+
+def test_periodic_evaluation_records_the_first_convergence():
+    result = train(easy(episodes=40, eval_every=20), images=EASY_IMAGES)
+    assert [e["episode"] for e in result.evaluations] == [20, 40]
+    summary = result.summary()
+    for key in ("converged", "per_state_accuracy", "episodes", "seconds", "feedback_given"):
+        assert key in summary
+    assert summary["episodes"] == 40
+
+
+def test_checkpoint_round_trip(tmp_path):
+    network = QNetwork(dataclasses.replace(DQNConfig().network, hidden=16))
+    path = save_checkpoint(network, tmp_path / "q.safetensors")
+    loaded = load_checkpoint(path)
+    images = torch.from_numpy(np.array(EASY_IMAGES.test.images[:3]))
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(images), network(images))
+    assert loaded.config.hidden == 16
+
+
+def test_cli_train_smoke_run_writes_checkpoint_loss_curve_and_summary(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from voicereward.cli import main
+
+    out = tmp_path / "run"
+    args = ["train", "--feedback", "consec", "--optimizer", "sgd", "--episodes", "30"]
+    args += ["--seed", "1", "--trainer", "oracle", "--nuisance", "0", "--out", str(out), "--json"]
+    args += ["--train-images", "3", "--test-images", "2"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.output)
+    assert summary["episodes"] == 30 and summary["feedback_given"] == 30
+    assert set(summary["per_state_accuracy"]) == {"downdown", "down", "keep", "up", "upup"}
+    assert isinstance(summary["converged"], bool) and summary["seconds"] > 0
+    assert (out / "loss_curve.png").stat().st_size > 1000
+    assert json.loads((out / "summary.json").read_text())["seed"] == 1
+    assert load_checkpoint(out / "q_network.safetensors").config == DQNConfig().network
