@@ -1,0 +1,261 @@
+"""The live session's stepping trainer and its session folder (no browser, no ASR models)."""
+
+from __future__ import annotations
+
+import io
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+import soundfile as sf
+import torch
+
+from voicereward.audio import AudioError
+from voicereward.dqn import train
+from voicereward.env import ImageConfig, TableTaskConfig
+from voicereward.errors import UserError
+from voicereward.feedback import OracleTrainer
+from voicereward.live.session import LiveOptions, LiveSession, config_from_dict, resolve_config
+from voicereward.reward import Feedback
+
+SMALL = {
+    "episodes": 40,
+    "voice_feedbacks": 12,
+    "seed": 3,
+    "task": TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=2, nuisance=0.0)),
+}
+FAST = LiveOptions(wait_seconds=0, checkpoint_seconds=0.05, eval_seconds=60)
+
+
+def wav_bytes(seconds: float = 0.5) -> bytes:
+    """A short tone as WAV bytes (the fake listener ignores what it says)."""
+    samples = 0.3 * np.sin(2 * np.pi * 440 * np.arange(int(16000 * seconds)) / 16000)
+    buffer = io.BytesIO()
+    sf.write(buffer, samples, 16000, format="WAV", subtype="PCM_16")
+    return buffer.getvalue()
+
+
+class ScriptedListener:
+    """Stands in for VoiceFeedback: hears whatever value the test sets next."""
+
+    def __init__(self) -> None:
+        self.reward: float | None = 1.0
+        self.heard = 0
+
+    def __call__(self, samples: np.ndarray, sample_rate: int) -> Feedback:
+        self.heard += 1
+        return Feedback(
+            transcript="scripted" if self.reward is not None else "",
+            score=self.reward,
+            reward=self.reward,
+            confidence=None,
+            reason=None if self.reward is not None else "nothing recognised",
+            asr_engine="scripted",
+            sentiment_model="scripted",
+            asr_seconds=0.0,
+            sentiment_seconds=0.0,
+            seconds=0.0,
+        )
+
+
+def wait_for(predicate, timeout: float = 20.0):
+    """Poll until ``predicate()`` is truthy; return its value."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.005)
+    raise AssertionError("timed out waiting")
+
+
+def waiting_step(session: LiveSession) -> dict | None:
+    return session.snapshot()["waiting"]
+
+
+def answer_like_oracle(session: LiveSession, listener: ScriptedListener, count: int) -> int:
+    """Give ``count`` feedbacks, each the value OracleTrainer gives for the step's outcome;
+    returns the last step answered."""
+    answered = -1
+    for _ in range(count):
+        step = next_waiting(session, answered)
+        answered = step["step"]
+        listener.reward = 1.0 if step["target_reached"] else -1.0
+        result = session.give_feedback(step["step"], wav_bytes())
+        assert result.applied, result.message
+    return answered
+
+
+def next_waiting(session: LiveSession, after: int) -> dict:
+    """The first step after ``after`` that waits for feedback."""
+    return wait_for(lambda: (w := waiting_step(session)) and w["step"] > after and w)
+
+
+def finished(session: LiveSession) -> bool:
+    return session.snapshot()["status"] == "finished"
+
+
+def assert_same_weights(a: torch.nn.Module, b: torch.nn.Module) -> None:
+    for (name, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+        assert torch.equal(x, y), name
+
+
+@pytest.fixture
+def open_session(tmp_path):
+    """Opens sessions on ``tmp_path`` and stops them all when the test ends, pass or fail."""
+    sessions = []
+
+    def opener(listener, overrides=SMALL, options=FAST, start=True):
+        session = LiveSession(str(tmp_path), listener, overrides, options)
+        sessions.append(session)
+        if start:
+            session.start()
+        return session
+
+    yield opener
+    for session in sessions:
+        session.stop()
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """dqn.train with the Consec-VF schedule and exact +/-1 feedback."""
+    return train(resolve_config(None, SMALL), OracleTrainer())
+
+
+def test_live_session_with_oracle_answers_learns_exactly_what_dqn_train_learns(
+    tmp_path, open_session, reference
+):
+    listener = ScriptedListener()
+    session = open_session(listener)
+    answer_like_oracle(session, listener, SMALL["voice_feedbacks"])
+    wait_for(lambda: finished(session))
+    session.stop()
+    assert session.counters.steps == reference.steps
+    assert session.counters.feedback_applied == reference.feedback_given == 12
+    assert_same_weights(session.q_network, reference.q_network)
+    snapshot = session.snapshot()
+    assert snapshot["feedback_remaining"] == 0
+    assert snapshot["episode"] == SMALL["episodes"]
+    assert (tmp_path / "q_network.safetensors").is_file()
+
+
+def test_stopping_and_resuming_midway_gives_the_same_run(tmp_path, open_session, reference):
+    listener = ScriptedListener()
+    first = open_session(listener)
+    answered = answer_like_oracle(first, listener, 5)
+    waiting = next_waiting(first, answered)
+    first.stop()
+    assert first.snapshot()["status"] == "stopped"
+
+    second = open_session(listener, {}, start=False)  # settings come from the folder
+    assert second.resumed and second.counters.pending["step"] == waiting["step"]
+    assert second.counters.feedback_applied == 5
+    second.start()
+    answer_like_oracle(second, listener, SMALL["voice_feedbacks"] - 5)
+    wait_for(lambda: finished(second))
+    second.stop()
+    assert_same_weights(second.q_network, reference.q_network)
+
+
+def test_feedback_logged_before_a_crash_is_replayed_on_restart(tmp_path, open_session):
+    listener = ScriptedListener()
+    first = open_session(listener)
+    step = wait_for(lambda: waiting_step(first))["step"]
+    first.stop()  # as if the process died right after logging the feedback below
+    first.record.append_event({"type": "feedback", "step": step, "applied": True, "reward": 0.7})
+
+    second = open_session(listener, {})
+    wait_for(lambda: second.counters.steps > step)
+    second.stop()
+    assert second.counters.feedback_applied == 1
+    assert second.counters.feedback_sum == pytest.approx(0.7)
+    assert listener.heard == 0  # replayed from the log, not heard again
+
+
+def test_unheard_speech_keeps_the_step_waiting_and_is_recorded(tmp_path, open_session):
+    listener = ScriptedListener()
+    session = open_session(listener)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    listener.reward = None
+    result = session.give_feedback(step, wav_bytes())
+    assert not result.applied and "not understood" in result.message
+    time.sleep(0.1)
+    assert waiting_step(session)["step"] == step
+    assert session.counters.steps == step
+    stale = session.give_feedback(step + 99, wav_bytes())
+    assert not stale.applied and "no longer waiting" in stale.message
+    session.stop()
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
+    assert [e["applied"] for e in events] == [False, False]
+    assert all((tmp_path / e["audio"]).is_file() for e in events)
+
+
+def test_skip_and_timeout_go_on_without_feedback_and_keep_the_budget(tmp_path, open_session):
+    listener = ScriptedListener()
+    options = LiveOptions(wait_seconds=0.2, checkpoint_seconds=60, eval_seconds=60)
+    session = open_session(listener, options=options)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    assert session.skip(step)
+    assert not session.skip(step)  # no longer waiting
+    wait_for(lambda: any(e["type"] == "timeout" for e in session.record.events()))
+    session.stop()
+    kinds = [e["type"] for e in session.record.events()]
+    assert kinds[0] == "skip" and "timeout" in kinds
+    assert session.counters.feedback_applied == 0
+    assert session.snapshot()["feedback_remaining"] == SMALL["voice_feedbacks"]
+    assert session.counters.steps > step
+
+
+def test_pause_stops_training_and_the_wait_clock(tmp_path, open_session):
+    listener = ScriptedListener()
+    options = LiveOptions(wait_seconds=0.3, checkpoint_seconds=60, eval_seconds=60)
+    session = open_session(listener, options=options)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    session.pause()
+    time.sleep(0.6)  # twice the wait: a running clock would have timed out
+    assert session.snapshot()["status"] == "paused"
+    assert waiting_step(session)["step"] == step
+    session.pause(False)
+    wait_for(lambda: session.counters.steps > step)
+    session.stop()
+
+
+def test_uploads_that_are_not_usable_audio_are_refused(tmp_path, open_session):
+    listener = ScriptedListener()
+    options = LiveOptions(wait_seconds=0, max_utterance_seconds=1.0)
+    session = open_session(listener, options=options, start=False)
+    with pytest.raises(AudioError, match="not a readable audio file"):
+        session.give_feedback(0, b"<html>not audio</html>")
+    with pytest.raises(AudioError, match="limit is 1 s"):
+        session.give_feedback(0, wav_bytes(seconds=2.0))
+    assert listener.heard == 0
+    assert not list((tmp_path / "audio").iterdir())
+
+
+def test_a_stored_session_refuses_contradicting_settings(tmp_path, open_session):
+    open_session(ScriptedListener(), start=False)
+    with pytest.raises(UserError, match="optimizer='sgd'"):
+        open_session(ScriptedListener(), {"optimizer": "sgd"}, start=False)
+    stored = json.loads((tmp_path / "session.json").read_text())
+    assert config_from_dict(stored["dqn"]) == resolve_config(None, SMALL)
+
+
+def test_feedbacks_given_from_many_threads_apply_once(tmp_path, open_session):
+    listener = ScriptedListener()
+    session = open_session(listener)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    results = []
+    threads = [
+        threading.Thread(target=lambda: results.append(session.give_feedback(step, wav_bytes())))
+        for _ in range(4)
+    ]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    session.stop()
+    assert sum(r.applied for r in results) == 1
+    assert session.counters.feedback_applied == 1

@@ -1,0 +1,153 @@
+"""The session folder: everything a live session is given or learns, written as it happens.
+
+Layout of a session folder::
+
+    session.json        the session's training configuration (written once, at creation)
+    events.jsonl        append-only log, one JSON object per line, fsync'ed per event:
+                        every feedback (transcript, score, reward, episode, step, audio file,
+                        whether it was applied), every skip and timeout
+    audio/NNNNNN.wav    each utterance as the pipeline heard it (16 kHz mono, 16-bit PCM)
+    checkpoint.pt       training state: both networks, optimizer, counters, RNG states, the
+                        step waiting for feedback, the chart history (``torch.save``; read
+                        back with ``weights_only=True``)
+
+Every file is written atomically (a temporary file, fsync, rename) or appended and fsync'ed,
+so a crash leaves the previous complete version, never a half-written one. File names are
+chosen here, never taken from the client.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import threading
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from voicereward.audio import save_audio
+from voicereward.errors import UserError
+
+CONFIG_FILE = "session.json"
+EVENTS_FILE = "events.jsonl"
+CHECKPOINT_FILE = "checkpoint.pt"
+AUDIO_DIR = "audio"
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Replace ``path`` with ``data`` so that readers see the old or the new file, never half."""
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "wb") as file:
+            file.write(data)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    _fsync_directory(path.parent)
+
+
+def _fsync_directory(folder: Path) -> None:
+    """Make a rename or a new file in ``folder`` durable."""
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+class SessionRecord:
+    """Reads and writes one session folder (see the module docstring for its layout).
+
+    :param folder: the session folder; created when missing
+    """
+
+    def __init__(self, folder: str | os.PathLike) -> None:
+        self.folder = Path(folder)
+        if self.folder.exists() and not self.folder.is_dir():
+            raise UserError(f"session path {self.folder} is a file; give a folder")
+        (self.folder / AUDIO_DIR).mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._next_audio = 1 + max(
+            (int(p.stem) for p in (self.folder / AUDIO_DIR).glob("*.wav") if p.stem.isdigit()),
+            default=0,
+        )
+
+    # -- configuration ----------------------------------------------------------------------
+
+    def load_config(self) -> dict[str, Any] | None:
+        """The stored configuration, or None for a new session."""
+        path = self.folder / CONFIG_FILE
+        if not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise UserError(f"{path} is not valid JSON ({exc}); is this a session folder?") from exc
+
+    def save_config(self, config: dict[str, Any]) -> None:
+        """Store the configuration (once, when the session is created)."""
+        write_atomic(self.folder / CONFIG_FILE, (json.dumps(config, indent=2) + "\n").encode())
+
+    # -- events -----------------------------------------------------------------------------
+
+    def append_event(self, event: dict[str, Any]) -> dict[str, Any]:
+        """Append one event, stamped with the wall-clock time, and fsync it; returns it."""
+        stamped = {"time": datetime.now(UTC).isoformat(timespec="milliseconds"), **event}
+        line = json.dumps(stamped) + "\n"
+        with self._lock, open(self.folder / EVENTS_FILE, "a", encoding="utf-8") as file:
+            file.write(line)
+            file.flush()
+            os.fsync(file.fileno())
+        return stamped
+
+    def events(self) -> Iterator[dict[str, Any]]:
+        """The logged events in order; a line cut off by a crash (the last one) is skipped."""
+        path = self.folder / EVENTS_FILE
+        if not path.is_file():
+            return
+        with open(path, encoding="utf-8") as file:
+            for line in file:
+                try:
+                    yield json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+
+    # -- audio ------------------------------------------------------------------------------
+
+    def save_utterance(self, samples: np.ndarray, sample_rate: int) -> str:
+        """Store one utterance under the next free number; returns its path in the folder."""
+        with self._lock:
+            name = f"{AUDIO_DIR}/{self._next_audio:06d}.wav"
+            self._next_audio += 1
+        path = self.folder / name
+        save_audio(path, samples, sample_rate)
+        with open(path, "rb+") as file:
+            os.fsync(file.fileno())
+        return name
+
+    # -- training state ---------------------------------------------------------------------
+
+    def save_checkpoint(self, state: dict[str, Any]) -> None:
+        """Atomically replace the training state (tensors and plain Python values only)."""
+        buffer = io.BytesIO()
+        torch.save(state, buffer)
+        write_atomic(self.folder / CHECKPOINT_FILE, buffer.getvalue())
+
+    def load_checkpoint(self) -> dict[str, Any] | None:
+        """The last saved training state, or None before the first one."""
+        path = self.folder / CHECKPOINT_FILE
+        if not path.is_file():
+            return None
+        try:
+            return torch.load(path, weights_only=True)
+        except Exception as exc:  # a foreign or damaged file: say which, do not guess
+            raise UserError(f"cannot read the training state {path} ({exc})") from exc

@@ -1,0 +1,693 @@
+"""A live training session: the paper's DQN stepped one transition at a time, waiting for a
+person's spoken feedback.
+
+The loop is Algorithm 1 as :func:`voicereward.dqn.train` runs it (same network, optimizer,
+seeds, epsilon-greedy, TD target, MSE loss, one gradient step per transition, target sync
+every ``target_sync_steps`` steps), with the Consec-VF schedule of section 4.2 made live:
+
+- while fewer than ``voice_feedbacks`` (the *feedback budget*, 100) feedbacks have been
+  applied, the first step of every episode *waits*: the person sees the table before and
+  after the robot's action and speaks; the feedback value ``f_t`` is added to the
+  environment's reward before the gradient step (``r_t <- r_t + f_t``);
+- a wait ends with an understood feedback (it is applied and counts against the budget),
+  with *skip*, or after ``wait_seconds`` (both go on with the environment's reward alone,
+  as the paper does for feedback that was not understood). Speech that was not understood
+  is recorded but leaves the step waiting, so the person can say it again;
+- once the budget is spent, training runs on at full speed to ``episodes`` episodes.
+
+If every wait gets the feedback :class:`voicereward.feedback.OracleTrainer` would give, the
+session computes exactly the weights of ``dqn.train`` with the ``consec`` schedule (a test
+checks this).
+
+**Recording and resuming** (:mod:`voicereward.live.record`): each feedback is logged with its
+audio before it is used; the training state is checkpointed when a step starts waiting
+(with that step), every ``checkpoint_seconds`` and on stop. On restart the checkpoint is
+loaded and a step that was waiting is resolved by the log if its feedback, skip or timeout
+was logged (the update is replayed exactly: the RNG states are in the checkpoint), or waits
+again. So nothing a person said is lost, and a resumed session goes on where it stopped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from itertools import pairwise
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from voicereward.audio import SAMPLE_RATE, AudioError, load_audio
+from voicereward.dqn import (
+    DQNConfig,
+    NetworkConfig,
+    QNetwork,
+    is_converged,
+    make_optimizer,
+    per_state_accuracy,
+    save_checkpoint,
+    sync_target,
+)
+from voicereward.env import (
+    ACTIONS,
+    ImageConfig,
+    RewardTable,
+    TableBalancingEnv,
+    TableTaskConfig,
+    load_images,
+)
+from voicereward.errors import UserError
+from voicereward.images import STATES
+from voicereward.live.record import SessionRecord
+from voicereward.reward import Feedback
+
+log = logging.getLogger(__name__)
+
+CONFIG_VERSION = 1
+
+Listener = Callable[[np.ndarray, int], Feedback]
+"""Turns an utterance (16 kHz mono float32 samples, rate) into a :class:`Feedback` record;
+a :class:`voicereward.reward.VoiceFeedback` is one."""
+
+
+@dataclass(frozen=True)
+class LiveOptions:
+    """How a run of a session behaves; none of it changes what the agent learns.
+
+    :param wait_seconds: how long a step waits for feedback before going on without it;
+        0 waits until feedback or skip
+    :param hold_seconds: pressing push-to-talk (and processing the upload) stops the wait's
+        clock for at most this long, so speech is not cut off by the timeout
+    :param max_utterance_seconds: longer uploads are refused
+    :param checkpoint_seconds: save the training state at least this often while running
+    :param eval_seconds: evaluate the greedy policy at most this often while running fast
+        (it is also evaluated whenever a step starts waiting, and at the end)
+    :param start_paused: begin paused (the page's pause button resumes)
+    """
+
+    wait_seconds: float = 30.0
+    hold_seconds: float = 20.0
+    max_utterance_seconds: float = 10.0
+    checkpoint_seconds: float = 5.0
+    eval_seconds: float = 2.0
+    start_paused: bool = False
+
+
+def live_config(**overrides: Any) -> DQNConfig:
+    """A new session's training configuration: Table 3's defaults, the ``consec`` schedule,
+    and ``overrides`` (``optimizer``, ``seed``, ``episodes``, ``voice_feedbacks``...)."""
+    return DQNConfig(**{"feedback": "consec", **overrides})
+
+
+def config_from_dict(data: dict[str, Any]) -> DQNConfig:
+    """Rebuild a :class:`DQNConfig` from ``dataclasses.asdict`` output (JSON round trip)."""
+    task = dict(data["task"])
+    task["rewards"] = RewardTable(**task["rewards"])
+    task["images"] = ImageConfig(**task["images"])
+    task["state_levels"] = tuple(task["state_levels"])
+    task["action_levels"] = tuple(task["action_levels"])
+    network = dict(data["network"])
+    network["channels"] = tuple(network["channels"])
+    return DQNConfig(
+        **data | {"task": TableTaskConfig(**task), "network": NetworkConfig(**network)}
+    )
+
+
+def resolve_config(stored: dict[str, Any] | None, overrides: dict[str, Any]) -> DQNConfig:
+    """The configuration to run: a stored session's, or a new one from ``overrides``.
+
+    :param stored: the session folder's ``session.json`` content, None for a new session
+    :param overrides: top-level :class:`DQNConfig` fields the user asked for
+    :raises UserError: when an override contradicts the stored session
+    """
+    if stored is None:
+        return live_config(**overrides)
+    config = config_from_dict(stored["dqn"])
+    clashes = [
+        f"{name}={value!r} (the session has {getattr(config, name)!r})"
+        for name, value in overrides.items()
+        if getattr(config, name) != value
+    ]
+    if clashes:
+        raise UserError(
+            "this session folder was started with other settings: "
+            + ", ".join(clashes)
+            + "; leave those options out to resume it, or give a new --session folder"
+        )
+    return config
+
+
+@dataclass
+class Transition:
+    """One step of the robot, as the person sees it while it waits for feedback.
+
+    ``step`` is the session-wide index of the transition (also its id in the event log);
+    ``obs``/``next_obs`` index the training image bank.
+    """
+
+    step: int
+    episode: int
+    t: int
+    obs: int
+    action: int
+    env_reward: float
+    next_obs: int
+    terminated: bool
+    truncated: bool
+    state: str
+    next_state: str
+    target_reached: bool
+    undefined: bool
+
+    def view(self) -> dict[str, Any]:
+        """What the page shows of it."""
+        return asdict(self) | {"action_name": ACTIONS[self.action]}
+
+
+@dataclass
+class Counters:
+    """The training progress that a checkpoint stores besides the tensors.
+
+    ``steps`` counts transitions learnt from (= gradient updates); ``episode`` is the index
+    of the current (or next) episode; ``pending`` is the transition waiting for feedback.
+    """
+
+    episode: int = 0
+    t: int = 0
+    steps: int = 0
+    in_episode: bool = False
+    obs: int = 0
+    feedback_applied: int = 0
+    feedback_sum: float = 0.0
+    total_reward: float = 0.0
+    episode_loss_sum: float = 0.0
+    episode_loss_count: int = 0
+    episode_losses: list[float] = field(default_factory=list)
+    evaluations: list[dict[str, Any]] = field(default_factory=list)
+    pending: dict[str, Any] | None = None
+    last: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class FeedbackResult:
+    """What became of one uploaded utterance."""
+
+    step: int
+    applied: bool
+    feedback: Feedback
+    audio: str
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "step": self.step,
+            "applied": self.applied,
+            "audio": self.audio,
+            "message": self.message,
+            **self.feedback.to_dict(),
+        }
+
+
+class LiveSession:
+    """A DQN that learns from a person's voice, one transition at a time, in its own thread.
+
+    :param folder: the session folder (created, or resumed when it holds a session)
+    :param listener: utterance -> :class:`Feedback` (the same pipeline as the simulated
+        trainer: a :class:`voicereward.reward.VoiceFeedback`)
+    :param overrides: :class:`DQNConfig` fields for a new session; for an existing one they
+        must agree with the stored configuration
+    :param options: waiting, limits and checkpoint cadence of this run
+    """
+
+    def __init__(
+        self,
+        folder: str,
+        listener: Listener,
+        overrides: dict[str, Any] | None = None,
+        options: LiveOptions | None = None,
+    ) -> None:
+        self.record = SessionRecord(folder)
+        self.listener = listener
+        self.options = options or LiveOptions()
+        stored = self.record.load_config()
+        self.config = resolve_config(stored, overrides or {})
+        if stored is None:
+            self.record.save_config({"version": CONFIG_VERSION, "dqn": asdict(self.config)})
+        self.budget = self.config.voice_feedbacks
+
+        config = self.config
+        self.images = load_images(config.task.images)
+        self.env = TableBalancingEnv(config.task, split="train", images=self.images)
+        torch.manual_seed(config.seed)
+        self.explore_rng = np.random.default_rng([config.seed, 1])
+        self.q_network = QNetwork(config.network)
+        self.target_network = QNetwork(config.network)
+        sync_target(self.target_network, self.q_network)
+        self.optimizer = make_optimizer(
+            config.optimizer, self.q_network.parameters(), config.learning_rate
+        )
+        # the bank is fixed: preprocess it once, as dqn.train does
+        self.inputs = self.q_network.preprocess(torch.from_numpy(np.array(self.env.bank.images)))
+        self.counters = Counters()
+        self.resumed = self._load_checkpoint()
+
+        self._lock = threading.Condition()
+        self._paused = self.options.start_paused
+        self._stopping = False
+        self._status = "paused" if self._paused else "starting"
+        self._error: str | None = None
+        self._waiting: Transition | None = None
+        self._resolution: dict[str, Any] | None = None
+        self._wait_left = math.inf
+        self._hold_until = 0.0
+        self._last_feedback: dict[str, Any] | None = None
+        self._thread: threading.Thread | None = None
+
+    # -- control (any thread) ---------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start the training thread."""
+        self._thread = threading.Thread(target=self._run, name="live-trainer", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 30.0) -> None:
+        """Stop at the next step boundary (a waiting step stays waiting) and save the state."""
+        with self._lock:
+            self._stopping = True
+            self._lock.notify_all()
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    def pause(self, paused: bool = True) -> None:
+        """Pause (or resume) training; a waiting step's clock stops while paused."""
+        with self._lock:
+            self._paused = paused
+            self._lock.notify_all()
+
+    def hold(self, step: int) -> bool:
+        """The person started speaking about ``step``: stop its wait's clock for a while."""
+        with self._lock:
+            if self._waiting is None or self._waiting.step != step:
+                return False
+            self._hold_until = time.monotonic() + self.options.hold_seconds
+            return True
+
+    def skip(self, step: int) -> bool:
+        """Go on without feedback for ``step``; False when it is not the waiting step."""
+        with self._lock:
+            if self._waiting is None or self._waiting.step != step:
+                return False
+            self._resolve({"type": "skip", "step": step, "episode": self._waiting.episode})
+            return True
+
+    def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
+        """Hear an uploaded utterance about ``step`` and apply it if that step is waiting.
+
+        The audio is validated (:class:`voicereward.audio.AudioError` for anything that is not
+        usable audio or is too long), stored in the session folder, and turned into feedback
+        by the listener. The event is logged before the trainer can use it.
+        """
+        self.hold(step)
+        try:
+            samples = load_audio(audio, max_seconds=self.options.max_utterance_seconds)
+        except AudioError:
+            with self._lock:
+                self._hold_until = 0.0
+            raise
+        audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+        feedback = self.listener(samples, SAMPLE_RATE)
+        with self._lock:
+            waiting = self._waiting is not None and self._waiting.step == step
+            applied = waiting and feedback.reward is not None
+            if applied:
+                message = f"applied to step {step}"
+            elif not waiting:
+                message = f"step {step} is no longer waiting; the feedback was saved, not applied"
+            else:
+                message = f"not understood ({feedback.reason}); say it again, or skip"
+            event = {
+                "type": "feedback",
+                "step": step,
+                "episode": self._waiting.episode if waiting else None,
+                "t": self._waiting.t if waiting else None,
+                "applied": applied,
+                "audio": audio_name,
+                "transcript": feedback.transcript,
+                "score": feedback.score,
+                "reward": feedback.reward,
+                "reason": feedback.reason,
+                "confidence": feedback.confidence,
+                "asr_engine": feedback.asr_engine,
+                "sentiment_model": feedback.sentiment_model,
+                "seconds": feedback.seconds,
+            }
+            if applied:
+                self._resolve(event)
+            else:
+                self.record.append_event(event)
+                self._hold_until = 0.0  # the person may speak again within the wait
+            result = FeedbackResult(step, applied, feedback, audio_name, message)
+            self._last_feedback = result.to_dict()
+        return result
+
+    def snapshot(self, max_points: int = 300) -> dict[str, Any]:
+        """Everything the page shows, JSON-ready."""
+        with self._lock:
+            c = self.counters
+            waiting = self._waiting
+            accuracy = c.evaluations[-1] if c.evaluations else None
+            return {
+                "status": self._status,
+                "error": self._error,
+                "paused": self._paused,
+                "episode": c.episode,
+                "episodes": self.config.episodes,
+                "steps": c.steps,
+                "total_reward": c.total_reward,
+                "feedback_sum": c.feedback_sum,
+                "feedback_applied": c.feedback_applied,
+                "feedback_budget": self.budget,
+                "feedback_remaining": self.budget - c.feedback_applied,
+                "waiting": waiting.view() if waiting else None,
+                "wait_seconds": self.options.wait_seconds,
+                "wait_left": None if math.isinf(self._wait_left) else round(self._wait_left, 1),
+                "last_step": c.last,
+                "last_feedback": self._last_feedback,
+                "accuracy": accuracy,
+                "threshold": self.config.convergence_threshold,
+                "loss": _downsample(c.episode_losses, max_points),
+                "accuracy_history": [
+                    [e["episode"], e["mean"]] for e in c.evaluations[-max_points:]
+                ],
+                "optimizer": self.config.optimizer,
+                "seed": self.config.seed,
+                "resumed": self.resumed,
+                "max_utterance_seconds": self.options.max_utterance_seconds,
+            }
+
+    def image(self, index: int) -> np.ndarray:
+        """Training image ``index`` (uint8 HWC); :class:`IndexError` when out of range."""
+        if not 0 <= index < len(self.env.bank):
+            raise IndexError(index)
+        return self.env.bank.images[index]
+
+    # -- the training thread ----------------------------------------------------------------
+
+    def _run(self) -> None:
+        previous_threads = torch.get_num_threads()
+        torch.set_num_threads(self.config.torch_threads)
+        last_checkpoint = last_eval = time.monotonic()
+        try:
+            if self.counters.pending is not None:
+                self._finish_pending()
+            while not self._stopped() and self.counters.episode < self.config.episodes:
+                if self._wait_while_paused():
+                    continue
+                self._step()
+                now = time.monotonic()
+                if now - last_eval >= self.options.eval_seconds:
+                    self._evaluate()
+                    last_eval = time.monotonic()
+                if now - last_checkpoint >= self.options.checkpoint_seconds:
+                    self._save_checkpoint()
+                    last_checkpoint = now
+            if self.counters.episode >= self.config.episodes:
+                self._evaluate()
+                save_checkpoint(self.q_network, self.record.folder / "q_network.safetensors")
+                self._set_status("finished")
+            else:
+                self._set_status("stopped")
+        except Exception as exc:  # shown on the page; the state is still saved below
+            log.exception("live training failed")
+            with self._lock:
+                self._status, self._error = "error", f"{type(exc).__name__}: {exc}"
+        finally:
+            self._save_checkpoint()
+            torch.set_num_threads(previous_threads)
+
+    def _stopped(self) -> bool:
+        with self._lock:
+            return self._stopping
+
+    def _set_status(self, status: str) -> None:
+        with self._lock:
+            self._status = status
+
+    def _wait_while_paused(self) -> bool:
+        """Block while paused (saving the state once); True if it paused at all."""
+        with self._lock:
+            if not self._paused or self._stopping:
+                return False
+            self._status = "paused"
+        self._save_checkpoint()
+        with self._lock:
+            while self._paused and not self._stopping:
+                self._lock.wait()
+        return True
+
+    def _step(self) -> None:
+        """One transition of Algorithm 1, waiting for feedback where the schedule asks."""
+        c, env = self.counters, self.env
+        if not c.in_episode:
+            _, info = env.reset(seed=self.config.seed if c.episode == 0 else None)
+            c.obs, c.t, c.in_episode = info["image_index"], 0, True
+            c.episode_loss_sum, c.episode_loss_count = 0.0, 0
+        # epsilon-greedy; these Q-values are also the prediction the gradient step trains
+        q_values = self.q_network.q_values(self.inputs[c.obs : c.obs + 1])
+        if self.explore_rng.random() < self.config.epsilon:
+            action = int(self.explore_rng.integers(len(STATES)))
+        else:
+            action = int(q_values.argmax())
+        _, reward, terminated, truncated, info = env.step(action)
+        transition = Transition(
+            step=c.steps,
+            episode=c.episode,
+            t=c.t,
+            obs=c.obs,
+            action=action,
+            env_reward=reward,
+            next_obs=info["image_index"],
+            terminated=terminated,
+            truncated=truncated,
+            state=STATES[int(self.env.bank.labels[c.obs])],
+            next_state=info["state"],
+            target_reached=info["target_reached"],
+            undefined=info["undefined"],
+        )
+        if c.t == 0 and c.feedback_applied < self.budget:
+            c.pending = asdict(transition)
+            self._save_checkpoint()
+            resolution = self._await(transition)
+            if resolution is None:  # stopping: the step stays pending in the checkpoint
+                return
+            self._learn(transition, q_values, resolution)
+        else:
+            self._learn(transition, q_values, None)
+
+    def _finish_pending(self) -> None:
+        """Resume a step that was waiting: replay its logged resolution, or wait again."""
+        transition = Transition(**self.counters.pending)
+        # the network has not changed since the step was taken: recompute its prediction
+        q_values = self.q_network.q_values(self.inputs[transition.obs : transition.obs + 1])
+        resolution = self._logged_resolution(transition.step)
+        if resolution is None:
+            resolution = self._await(transition)
+            if resolution is None:
+                return
+        self._learn(transition, q_values, resolution)
+
+    def _logged_resolution(self, step: int) -> dict[str, Any] | None:
+        """The feedback, skip or timeout the log holds for ``step``, if any."""
+        for event in self.record.events():
+            if event.get("step") != step:
+                continue
+            if event["type"] in ("skip", "timeout") or event.get("applied"):
+                return event
+        return None
+
+    def _await(self, transition: Transition) -> dict[str, Any] | None:
+        """Wait for the step's feedback, skip or timeout; None when the session stops."""
+        self._evaluate()
+        with self._lock:
+            self._waiting, self._resolution = transition, None
+            self._wait_left = self.options.wait_seconds or math.inf
+            self._hold_until = 0.0
+            last = time.monotonic()
+            try:
+                while self._resolution is None:
+                    if self._stopping:
+                        return None
+                    now = time.monotonic()
+                    self._status = "paused" if self._paused else "waiting"
+                    if not self._paused and now >= self._hold_until:
+                        self._wait_left -= now - last
+                    last = now
+                    if self._wait_left <= 0:
+                        self._resolve(
+                            {
+                                "type": "timeout",
+                                "step": transition.step,
+                                "episode": transition.episode,
+                            }
+                        )
+                        break
+                    self._lock.wait(timeout=min(self._wait_left, 0.2))
+                return self._resolution
+            finally:
+                self._waiting, self._wait_left = None, math.inf
+                if not self._stopping:
+                    self._status = "running"
+
+    def _resolve(self, event: dict[str, Any]) -> None:
+        """Log how the waiting step ends, then let the trainer go on (caller holds the lock)."""
+        self._resolution = self.record.append_event(event)
+        self._waiting = None  # resolved once: later feedback or skip for it is not applied
+        self._lock.notify_all()
+
+    def _learn(
+        self, transition: Transition, q_values: torch.Tensor, resolution: dict[str, Any] | None
+    ) -> None:
+        """Add the feedback, take one TD step, move the counters (steps 3-6 of Algorithm 1)."""
+        c = self.counters
+        reward = transition.env_reward
+        value = resolution.get("reward") if resolution and resolution.get("applied") else None
+        if value is not None:
+            reward += value
+        next_input = self.inputs[transition.next_obs : transition.next_obs + 1]
+        loss = td_loss(
+            q_values,
+            transition.action,
+            reward,
+            transition.terminated,
+            next_input,
+            self.target_network,
+            self.config.gamma,
+        )
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        loss_value = loss.item()
+        with self._lock:
+            c.pending = None
+            c.steps += 1
+            c.t += 1
+            c.total_reward += reward
+            c.episode_loss_sum += loss_value
+            c.episode_loss_count += 1
+            if value is not None:
+                c.feedback_applied += 1
+                c.feedback_sum += value
+            c.last = transition.view() | {
+                "feedback": value,
+                "reward": reward,
+                "loss": loss_value,
+                "resolution": resolution["type"] if resolution else None,
+            }
+            if c.steps % self.config.target_sync_steps == 0:
+                sync_target(self.target_network, self.q_network)
+            if transition.terminated or transition.truncated:
+                c.episode_losses.append(c.episode_loss_sum / c.episode_loss_count)
+                c.episode += 1
+                c.in_episode = False
+            else:
+                c.obs = transition.next_obs
+
+    def _evaluate(self) -> None:
+        """Greedy-policy accuracy on the held-out images, appended to the chart history."""
+        accuracy = per_state_accuracy(self.q_network, self.images.test, self.config.task)
+        with self._lock:
+            self.counters.evaluations.append(
+                {
+                    "episode": self.counters.episode,
+                    "steps": self.counters.steps,
+                    "mean": float(np.mean(list(accuracy.values()))),
+                    "per_state": accuracy,
+                    "converged": is_converged(accuracy, self.config.convergence_threshold),
+                }
+            )
+
+    # -- checkpoints ------------------------------------------------------------------------
+
+    def _save_checkpoint(self) -> None:
+        env = self.env
+        with self._lock:
+            counters = dataclasses.replace(
+                self.counters,
+                episode_losses=list(self.counters.episode_losses),
+                evaluations=list(self.counters.evaluations),
+            )
+        self.record.save_checkpoint(
+            {
+                "version": CONFIG_VERSION,
+                "q_network": self.q_network.state_dict(),
+                "target_network": self.target_network.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "counters": asdict(counters),
+                "explore_rng": self.explore_rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
+                # the environment has no public state setter; these are its whole state
+                "env": {
+                    "rng": env.np_random.bit_generator.state,
+                    "state_index": env._state_index,
+                    "image_index": env._image_index,
+                    "steps": env._steps,
+                },
+            }
+        )
+
+    def _load_checkpoint(self) -> bool:
+        """Restore the saved training state, if there is one; True when it was restored."""
+        state = self.record.load_checkpoint()
+        if state is None:
+            return False
+        self.q_network.load_state_dict(state["q_network"])
+        self.target_network.load_state_dict(state["target_network"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.counters = Counters(**state["counters"])
+        self.explore_rng.bit_generator.state = state["explore_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        env_state = state["env"]
+        self.env.reset()  # creates the environment's generator, then overwrite its state
+        self.env.np_random.bit_generator.state = env_state["rng"]
+        self.env._state_index = env_state["state_index"]
+        self.env._image_index = env_state["image_index"]
+        self.env._steps = env_state["steps"]
+        return True
+
+
+def td_loss(
+    q_values: torch.Tensor,
+    action: int,
+    reward: float,
+    terminated: bool,
+    next_input: torch.Tensor,
+    target_network: QNetwork,
+    gamma: float,
+) -> torch.Tensor:
+    """MSE between ``Q(s, a)`` and the TD target ``r`` (terminal) or
+    ``r + gamma * max_a' Q_target(s', a')`` (Algorithm 1, as in :func:`voicereward.dqn.train`).
+
+    :param q_values: the Q-values of ``s``, shape ``(1, n_actions)``, with their graph
+    :param next_input: the preprocessed next observation, shape ``(1, C, H, W)``
+    """
+    target = torch.tensor(reward)
+    if not terminated:
+        with torch.no_grad():
+            next_q = target_network.q_values(next_input)
+        target = target + gamma * next_q.max()
+    return F.mse_loss(q_values[0, action], target)
+
+
+def _downsample(values: list[float], max_points: int) -> list[list[float]]:
+    """``[episode, value]`` pairs, averaged in equal buckets down to ``max_points``."""
+    if len(values) <= max_points:
+        return [[i + 1, v] for i, v in enumerate(values)]
+    edges = np.linspace(0, len(values), max_points + 1).astype(int)
+    array = np.asarray(values)
+    return [[int(end), float(array[start:end].mean())] for start, end in pairwise(edges)]
