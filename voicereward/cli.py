@@ -175,6 +175,169 @@ def sentiment_score_command(texts: tuple[str, ...], model: str | None, as_json: 
 
 
 # --- images / train (voicereward.images, .env, .dqn) -------------------------------------
+@main.command("images")
+@click.option(
+    "--out",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Folder to write <state>/<state>_NNNN.png and contact_sheet.png into.",
+)
+@click.option("--per-class", default=20, show_default=True, help="Images to render per state.")
+@click.option("--seed", default=0, show_default=True, help="Seed that fixes the rendered images.")
+@click.option(
+    "--split",
+    type=click.Choice(["train", "test"]),
+    default="train",
+    show_default=True,
+    help="Which split of the seed to render (the two never share an image).",
+)
+@click.option(
+    "--nuisance",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Nuisance variation, 0 (clean) to 1 (heavy); default: the environment's.",
+)
+@click.option(
+    "--sheet-columns", default=8, show_default=True, help="Images per state on the contact sheet."
+)
+@friendly_errors
+def images_command(
+    out: str, per_class: int, seed: int, split: str, nuisance: float | None, sheet_columns: int
+) -> None:
+    """Render a sample set of table images, one sub-folder per human state."""
+    from pathlib import Path
+
+    from voicereward.env import ImageConfig
+    from voicereward.images import contact_sheet, render_bank, write_image_folder
+
+    level = ImageConfig().nuisance if nuisance is None else nuisance
+    bank = render_bank(per_class, seed, split, level)
+    written = write_image_folder(bank, out)
+    sheet_path = Path(out) / "contact_sheet.png"
+    contact_sheet(bank, sheet_columns).save(sheet_path)
+    click.echo(f"wrote {len(written)} images to {out}/<state>/ and {sheet_path}")
+
+
+@main.command("train")
+@click.option(
+    "--feedback",
+    type=click.Choice(["none", "consec", "prdc"]),
+    default="none",
+    show_default=True,
+    help="Feedback schedule: none (baseline DQN), consec (Consec-VF), prdc (Prdc-VF).",
+)
+@click.option(
+    "--optimizer",
+    type=click.Choice(["sgd", "adam", "adagrad", "adadelta"]),
+    default="adam",
+    show_default=True,
+    help="Optimizer of the Q-network (learning rate 0.001 for all, as in Table 3).",
+)
+@click.option("--episodes", default=20_000, show_default=True, help="Training episodes.")
+@click.option("--seed", default=0, show_default=True, help="Seed of network, env and trainer.")
+@click.option(
+    "--trainer",
+    type=click.Choice(["voice", "text", "oracle"]),
+    default="voice",
+    show_default=True,
+    help="Who gives the feedback: voice (speech -> ASR -> sentiment), text (sentiment of "
+    "the phrase text), oracle (exact +/-1).",
+)
+@click.option(
+    "--images",
+    "image_folder",
+    type=click.Path(exists=True, file_okay=False),
+    default=None,
+    help="Train on real images from this folder (one sub-folder per state) instead of "
+    "rendered ones.",
+)
+@click.option(
+    "--nuisance",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Nuisance variation of rendered images, 0 (clean) to 1 (heavy).",
+)
+@click.option(
+    "--train-images", default=200, show_default=True, help="Rendered training images per state."
+)
+@click.option(
+    "--test-images", default=100, show_default=True, help="Rendered held-out images per state."
+)
+@click.option(
+    "--eval-every",
+    default=0,
+    show_default=True,
+    help="Also evaluate the greedy policy every N episodes (0: only at the end).",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Output folder [default: runs/<feedback>-<optimizer>-seed<seed>].",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON summary; no progress bar.")
+@friendly_errors
+def train_command(
+    feedback: str,
+    optimizer: str,
+    episodes: int,
+    seed: int,
+    trainer: str,
+    image_folder: str | None,
+    nuisance: float | None,
+    train_images: int,
+    test_images: int,
+    eval_every: int,
+    out: str | None,
+    as_json: bool,
+) -> None:
+    """Train the paper's interactive DQN on the table-balancing task and evaluate it."""
+    import dataclasses
+    import json
+
+    from tqdm import tqdm
+
+    from voicereward.dqn import DQNConfig, save_run, train
+    from voicereward.env import ImageConfig, TableTaskConfig
+    from voicereward.feedback import make_trainer
+
+    image_config = ImageConfig(
+        folder=image_folder, train_per_class=train_images, test_per_class=test_images, seed=seed
+    )
+    if nuisance is not None:
+        image_config = dataclasses.replace(image_config, nuisance=nuisance)
+    config = DQNConfig(
+        optimizer=optimizer,
+        feedback=feedback,
+        episodes=episodes,
+        seed=seed,
+        eval_every=eval_every,
+        task=TableTaskConfig(images=image_config),
+    )
+    feedback_trainer = None if feedback == "none" else make_trainer(trainer, seed)
+    with tqdm(total=episodes, unit="ep", disable=as_json, mininterval=0.5) as bar:
+        result = train(config, feedback_trainer, on_episode=lambda _: bar.update(1))
+    out_dir = out or f"runs/{feedback}-{optimizer}-seed{seed}"
+    paths = save_run(result, out_dir)
+    summary = json.loads(paths["summary"].read_text())
+    if as_json:
+        click.echo(json.dumps(summary))
+        return
+    verdict = "converged" if result.converged else "not converged"
+    click.echo(
+        f"{verdict} (every state >= {config.convergence_threshold:.0%} optimal on held-out "
+        f"images) after {episodes} episodes, {result.steps} steps, {result.seconds:.1f} s"
+    )
+    for state, accuracy in result.per_state_accuracy.items():
+        click.echo(f"  {state:>8}: {accuracy:.1%}")
+    if feedback != "none":
+        click.echo(
+            f"feedback: {result.feedback_given} of {result.feedback_episodes} understood "
+            f"({result.trainer_label})"
+        )
+    click.echo(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
 # --- reward / eval (voicereward.reward, .evaluation) -------------------------------------
 
 _asr_option = click.option(
