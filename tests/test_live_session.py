@@ -2,73 +2,21 @@
 
 from __future__ import annotations
 
-import io
 import json
 import threading
 import time
 
-import numpy as np
 import pytest
-import soundfile as sf
 import torch
+from live_helpers import SMALL, ScriptedListener, wait_for, wav_bytes
 
 from voicereward.audio import AudioError
 from voicereward.dqn import train
-from voicereward.env import ImageConfig, TableTaskConfig
 from voicereward.errors import UserError
 from voicereward.feedback import OracleTrainer
 from voicereward.live.session import LiveOptions, LiveSession, config_from_dict, resolve_config
-from voicereward.reward import Feedback
 
-SMALL = {
-    "episodes": 40,
-    "voice_feedbacks": 12,
-    "seed": 3,
-    "task": TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=2, nuisance=0.0)),
-}
 FAST = LiveOptions(wait_seconds=0, checkpoint_seconds=0.05, eval_seconds=60)
-
-
-def wav_bytes(seconds: float = 0.5) -> bytes:
-    """A short tone as WAV bytes (the fake listener ignores what it says)."""
-    samples = 0.3 * np.sin(2 * np.pi * 440 * np.arange(int(16000 * seconds)) / 16000)
-    buffer = io.BytesIO()
-    sf.write(buffer, samples, 16000, format="WAV", subtype="PCM_16")
-    return buffer.getvalue()
-
-
-class ScriptedListener:
-    """Stands in for VoiceFeedback: hears whatever value the test sets next."""
-
-    def __init__(self) -> None:
-        self.reward: float | None = 1.0
-        self.heard = 0
-
-    def __call__(self, samples: np.ndarray, sample_rate: int) -> Feedback:
-        self.heard += 1
-        return Feedback(
-            transcript="scripted" if self.reward is not None else "",
-            score=self.reward,
-            reward=self.reward,
-            confidence=None,
-            reason=None if self.reward is not None else "nothing recognised",
-            asr_engine="scripted",
-            sentiment_model="scripted",
-            asr_seconds=0.0,
-            sentiment_seconds=0.0,
-            seconds=0.0,
-        )
-
-
-def wait_for(predicate, timeout: float = 20.0):
-    """Poll until ``predicate()`` is truthy; return its value."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.005)
-    raise AssertionError("timed out waiting")
 
 
 def waiting_step(session: LiveSession) -> dict | None:

@@ -467,3 +467,112 @@ def eval_command(
                 f"  {m['voice']}/{m['condition']}: {m['text']!r} -> "
                 f"{m['transcript']!r} reward={m['reward']} {m['reason'] or ''}"
             )
+
+
+# --- live (voicereward.live) -------------------------------------------------------------
+
+
+@main.command("live")
+@click.option(
+    "--host",
+    default="127.0.0.1",
+    show_default=True,
+    help="Address to serve on; anything but loopback lets others on the network feed the agent.",
+)
+@click.option("--port", default=8000, show_default=True, help="Port to serve on.")
+@click.option(
+    "--session",
+    "session_dir",
+    type=click.Path(file_okay=False),
+    default="live-session",
+    show_default=True,
+    help="Session folder: every feedback and the training state are saved here; an "
+    "existing session folder is resumed.",
+)
+@click.option(
+    "--feedback-budget",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Feedbacks the session asks for, one per episode from the start (Consec-VF) "
+    "[new session: 100].",
+)
+@click.option(
+    "--optimizer",
+    type=click.Choice(["sgd", "adam", "adagrad", "adadelta"]),
+    default=None,
+    help="Optimizer of the Q-network [new session: adam].",
+)
+@click.option("--seed", type=int, default=None, help="Seed of network, env and exploration [0].")
+@click.option(
+    "--episodes", type=click.IntRange(min=1), default=None, help="Training episodes [20000]."
+)
+@click.option(
+    "--images",
+    "image_folder",
+    type=click.Path(exists=True, file_okay=False),
+    default=None,
+    help="Real table images, one sub-folder per state, instead of rendered ones (new session).",
+)
+@click.option(
+    "--wait-seconds",
+    type=click.FloatRange(min=0),
+    default=30.0,
+    show_default=True,
+    help="How long a step waits for feedback before going on without it (0: until "
+    "feedback or skip).",
+)
+@_asr_option
+@_sentiment_option
+@friendly_errors
+def live_command(
+    host: str,
+    port: int,
+    session_dir: str,
+    feedback_budget: int | None,
+    optimizer: str | None,
+    seed: int | None,
+    episodes: int | None,
+    image_folder: str | None,
+    wait_seconds: float,
+    asr_engine: str,
+    sentiment_model: str | None,
+) -> None:
+    """Train the table-balancing DQN by talking to it, in a local web page.
+
+    Open the printed address, watch the robot's action, hold the button (or the space bar)
+    and say how it did. Ctrl+C stops and saves; run again with the same --session to resume.
+    """
+    from voicereward.env import ImageConfig, TableTaskConfig
+    from voicereward.live.server import serve
+    from voicereward.live.session import LiveOptions, LiveSession
+    from voicereward.reward import VoiceFeedback
+
+    overrides = {
+        name: value
+        for name, value in {
+            "voice_feedbacks": feedback_budget,
+            "optimizer": optimizer,
+            "seed": seed,
+            "episodes": episodes,
+        }.items()
+        if value is not None
+    }
+    if image_folder is not None:
+        overrides["task"] = TableTaskConfig(images=ImageConfig(folder=image_folder))
+    click.echo("loading the speech and sentiment models...", err=True)
+    listener = VoiceFeedback(asr_engine, sentiment_model)
+    session = LiveSession(session_dir, listener, overrides, LiveOptions(wait_seconds=wait_seconds))
+    counters = session.counters
+    if session.resumed:
+        click.echo(
+            f"resuming {session_dir}: episode {counters.episode}, "
+            f"{counters.feedback_applied} of {session.budget} feedbacks given"
+        )
+    else:
+        click.echo(
+            f"new session in {session_dir} ({session.config.optimizer}, seed "
+            f"{session.config.seed}, {session.budget} feedbacks)"
+        )
+    shown_host = f"[{host}]" if ":" in host else host
+    click.echo(f"open http://{shown_host}:{port}/ in a browser; Ctrl+C stops and saves")
+    serve(session, host, port)

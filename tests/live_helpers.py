@@ -1,0 +1,63 @@
+"""Shared pieces of the live-session tests: a small fast session config, a scripted
+listener standing in for the speech pipeline, and polling."""
+
+from __future__ import annotations
+
+import io
+import time
+
+import numpy as np
+import soundfile as sf
+
+from voicereward.env import ImageConfig, TableTaskConfig
+from voicereward.reward import Feedback
+
+SMALL = {
+    "episodes": 40,
+    "voice_feedbacks": 12,
+    "seed": 3,
+    "task": TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=2, nuisance=0.0)),
+}
+"""A session that renders 30 images and trains 40 episodes: seconds, not minutes."""
+
+
+def wav_bytes(seconds: float = 0.5) -> bytes:
+    """A short tone as WAV bytes (the scripted listener ignores what it says)."""
+    samples = 0.3 * np.sin(2 * np.pi * 440 * np.arange(int(16000 * seconds)) / 16000)
+    buffer = io.BytesIO()
+    sf.write(buffer, samples, 16000, format="WAV", subtype="PCM_16")
+    return buffer.getvalue()
+
+
+class ScriptedListener:
+    """Stands in for VoiceFeedback: hears whatever value the test sets next."""
+
+    def __init__(self) -> None:
+        self.reward: float | None = 1.0
+        self.heard = 0
+
+    def __call__(self, samples: np.ndarray, sample_rate: int) -> Feedback:
+        self.heard += 1
+        return Feedback(
+            transcript="scripted" if self.reward is not None else "",
+            score=self.reward,
+            reward=self.reward,
+            confidence=None,
+            reason=None if self.reward is not None else "nothing recognised",
+            asr_engine="scripted",
+            sentiment_model="scripted",
+            asr_seconds=0.0,
+            sentiment_seconds=0.0,
+            seconds=0.0,
+        )
+
+
+def wait_for(predicate, timeout: float = 20.0):
+    """Poll until ``predicate()`` is truthy; return its value."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.005)
+    raise AssertionError("timed out waiting")

@@ -1,0 +1,167 @@
+"""The live trainer's web server: one page and a small JSON API over a :class:`LiveSession`.
+
+Routes (all local; the page fetches nothing from elsewhere):
+
+- ``GET /``: the page (``static/index.html``, plain JS, no build step); ``GET /static/...``
+- ``GET /api/state``: :meth:`LiveSession.snapshot` as JSON (the page polls it)
+- ``GET /api/image/<index>.png``: a training image, by its index in the image bank
+- ``POST /api/feedback?step=N``: the body is one utterance (WAV or any file libsndfile
+  reads); the answer is the transcript and the feedback value, and whether it was applied
+- ``POST /api/hold?step=N``: push-to-talk was pressed: the wait's clock stops for a while
+- ``POST /api/skip?step=N``, ``POST /api/pause``, ``POST /api/resume``
+
+Safety: binds 127.0.0.1 unless told otherwise; uploads are capped in bytes before they are
+read in full and in duration when decoded; anything that is not audio is refused with a
+message the page shows; nothing the client sends names a file (audio file names are chosen
+by :class:`voicereward.live.record.SessionRecord`, images are looked up by integer index).
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from contextlib import asynccontextmanager
+from functools import lru_cache
+from pathlib import Path
+
+from PIL import Image
+from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+
+from voicereward.errors import UserError
+from voicereward.live.session import LiveSession
+
+log = logging.getLogger(__name__)
+
+STATIC_DIR = Path(__file__).parent / "static"
+
+MAX_UPLOAD_BYTES = 4_000_000
+"""Uploads larger than this are refused unread (10 s of 48 kHz 16-bit stereo is 1.9 MB)."""
+
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+class UploadTooLarge(UserError):
+    """The request body is over the upload limit."""
+
+
+def _error(message: str, status: int) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
+
+
+def _step_of(request: Request) -> int:
+    """The ``step`` query parameter as an int (:class:`UserError` if missing or not one)."""
+    try:
+        return int(request.query_params["step"])
+    except (KeyError, ValueError) as exc:
+        raise UserError("the request needs ?step=<the waiting step's number>") from exc
+
+
+async def _read_capped(request: Request, limit: int) -> bytes:
+    """The request body, refusing it as soon as it exceeds ``limit`` bytes."""
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit:
+        raise UploadTooLarge(f"the upload is {int(declared):,} bytes; the limit is {limit:,}")
+    body = bytearray()
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > limit:
+            raise UploadTooLarge(f"the upload is over the limit of {limit:,} bytes")
+    return bytes(body)
+
+
+def create_app(session: LiveSession, max_upload_bytes: int = MAX_UPLOAD_BYTES) -> Starlette:
+    """The Starlette app serving ``session``; it starts the session's training thread on
+    startup and stops it (saving the state) on shutdown."""
+
+    @lru_cache(maxsize=256)
+    def png_of(index: int) -> bytes:
+        buffer = io.BytesIO()
+        Image.fromarray(session.image(index)).save(buffer, format="PNG")
+        return buffer.getvalue()
+
+    async def page(request: Request) -> Response:
+        return FileResponse(STATIC_DIR / "index.html")
+
+    async def state(request: Request) -> Response:
+        return JSONResponse(session.snapshot(), headers={"Cache-Control": "no-store"})
+
+    async def image(request: Request) -> Response:
+        try:
+            data = png_of(request.path_params["index"])
+        except IndexError:
+            return _error("no such image", 404)
+        return Response(data, media_type="image/png", headers={"Cache-Control": "max-age=3600"})
+
+    async def feedback(request: Request) -> Response:
+        try:
+            step = _step_of(request)
+            body = await _read_capped(request, max_upload_bytes)
+            result = await run_in_threadpool(session.give_feedback, step, body)
+        except UploadTooLarge as exc:
+            return _error(str(exc), 413)
+        except UserError as exc:  # AudioError included: not audio, empty, too long
+            return _error(f"not usable as feedback: {exc}", 400)
+        return JSONResponse(result.to_dict())
+
+    async def hold(request: Request) -> Response:
+        try:
+            return JSONResponse({"held": session.hold(_step_of(request))})
+        except UserError as exc:
+            return _error(str(exc), 400)
+
+    async def skip(request: Request) -> Response:
+        try:
+            step = _step_of(request)
+        except UserError as exc:
+            return _error(str(exc), 400)
+        if not await run_in_threadpool(session.skip, step):
+            return _error(f"step {step} is not waiting for feedback", 409)
+        return JSONResponse({"skipped": step})
+
+    async def pause(request: Request) -> Response:
+        session.pause(True)
+        return JSONResponse({"paused": True})
+
+    async def resume(request: Request) -> Response:
+        session.pause(False)
+        return JSONResponse({"paused": False})
+
+    @asynccontextmanager
+    async def lifespan(app: Starlette):
+        session.start()
+        try:
+            yield
+        finally:
+            await run_in_threadpool(session.stop)
+
+    return Starlette(
+        routes=[
+            Route("/", page),
+            Route("/api/state", state),
+            Route("/api/image/{index:int}.png", image),
+            Route("/api/feedback", feedback, methods=["POST"]),
+            Route("/api/hold", hold, methods=["POST"]),
+            Route("/api/skip", skip, methods=["POST"]),
+            Route("/api/pause", pause, methods=["POST"]),
+            Route("/api/resume", resume, methods=["POST"]),
+            Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
+        ],
+        lifespan=lifespan,
+    )
+
+
+def serve(session: LiveSession, host: str = "127.0.0.1", port: int = 8000) -> None:
+    """Run the page with uvicorn until Ctrl+C; the session's state is saved on the way out."""
+    import uvicorn
+
+    if host not in LOOPBACK_HOSTS:
+        log.warning(
+            "serving on %s: anyone who can reach it can feed this agent (no authentication)",
+            host,
+        )
+    uvicorn.run(create_app(session), host=host, port=port, log_level="warning")

@@ -1,0 +1,255 @@
+// The live trainer page: polls /api/state, records push-to-talk speech, uploads it as WAV.
+// Plain JS, no libraries: everything the page needs comes from this server.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const POLL_MS = 250;
+
+let state = null;          // the last /api/state answer
+let recorder = null;       // the recording in progress, see startRecording()
+let shownImages = {};      // img element id -> image index shown
+
+// -- server calls -------------------------------------------------------------------------
+
+async function post(path, body, headers) {
+  const response = await fetch(path, { method: "POST", body, headers });
+  let data = {};
+  try { data = await response.json(); } catch (e) { /* an empty or non-JSON answer */ }
+  if (!response.ok) throw new Error(data.error || `${response.status} ${response.statusText}`);
+  return data;
+}
+
+function showError(message) { $("error").textContent = message || ""; }
+
+// -- the state display ----------------------------------------------------------------------
+
+function setImage(id, index) {
+  if (index === undefined || index === null || shownImages[id] === index) return;
+  $(id).src = `/api/image/${index}.png`;
+  shownImages[id] = index;
+}
+
+function formatSigned(value, digits = 2) {
+  return value === null || value === undefined ? "none" : (value >= 0 ? "+" : "") + value.toFixed(digits);
+}
+
+function render(s) {
+  const status = $("status");
+  status.textContent = s.status === "waiting" && s.wait_left !== null
+    ? `waiting for feedback (${Math.ceil(s.wait_left)} s)` : s.status;
+  status.className = `status ${s.status}`;
+  $("run-info").textContent = `${s.optimizer}, seed ${s.seed}, ${s.episodes} episodes` +
+    (s.resumed ? ", resumed" : "");
+  const step = s.waiting || s.last_step;
+  if (step) {
+    setImage("image-before", step.obs);
+    setImage("image-after", step.next_obs);
+    $("state-before").textContent = step.state;
+    $("state-after").textContent = step.next_state + (step.target_reached ? " (balanced)" : "");
+    $("action").textContent = step.action_name;
+    $("env-reward").textContent = formatSigned(step.env_reward, 1);
+  }
+  $("prompt").textContent = s.waiting
+    ? `Step ${s.waiting.step} (episode ${s.waiting.episode + 1}): was that right? Hold the button and tell the robot.`
+    : { finished: "Training finished.", paused: "Paused.", stopped: "Stopped.",
+        error: `Training stopped on an error: ${s.error}` }[s.status] ||
+      (s.feedback_remaining > 0 ? "The robot is moving…" : "No feedback left: training on its own.");
+  $("talk").disabled = !s.waiting && !recorder;
+  $("skip").disabled = !s.waiting;
+  $("pause").textContent = s.paused ? "Resume" : "Pause";
+  $("remaining").textContent = `${s.feedback_remaining} / ${s.feedback_budget}`;
+  $("episode").textContent = `${s.episode} / ${s.episodes}`;
+  $("steps").textContent = s.steps;
+  $("total-reward").textContent = formatSigned(s.total_reward, 1);
+  $("accuracy").textContent = s.accuracy ? `${(100 * s.accuracy.mean).toFixed(0)}%` : "–";
+  drawChart($("loss-chart"), s.loss, { log: true, color: "#2255aa" });
+  drawChart($("accuracy-chart"), s.accuracy_history,
+    { min: 0, max: 1, color: "#1b7a2f", threshold: s.threshold, percent: true });
+}
+
+async function poll() {
+  try {
+    const response = await fetch("/api/state", { cache: "no-store" });
+    state = await response.json();
+    render(state);
+  } catch (e) {
+    $("status").textContent = "server unreachable";
+    $("status").className = "status error";
+  }
+  setTimeout(poll, POLL_MS);
+}
+
+// -- charts (canvas, no library) ----------------------------------------------------------
+
+function drawChart(canvas, points, options) {
+  const ctx = canvas.getContext("2d");
+  const w = canvas.width, h = canvas.height, left = 44, bottom = 18, top = 8, right = 8;
+  ctx.clearRect(0, 0, w, h);
+  ctx.font = "11px system-ui";
+  ctx.fillStyle = "#667";
+  const usable = (points || []).filter((p) => Number.isFinite(p[1]) && (!options.log || p[1] > 0));
+  if (usable.length === 0) { ctx.fillText("no data yet", w / 2 - 30, h / 2); return; }
+  const f = options.log ? Math.log10 : (v) => v;
+  const ys = usable.map((p) => f(p[1]));
+  let lo = options.min !== undefined ? options.min : Math.min(...ys);
+  let hi = options.max !== undefined ? options.max : Math.max(...ys);
+  if (hi - lo < 1e-9) { lo -= 0.5; hi += 0.5; }
+  const x0 = usable[0][0], x1 = Math.max(usable[usable.length - 1][0], x0 + 1);
+  const px = (x) => left + (w - left - right) * (x - x0) / (x1 - x0);
+  const py = (y) => top + (h - top - bottom) * (1 - (y - lo) / (hi - lo));
+  ctx.strokeStyle = "#ccd";
+  ctx.strokeRect(left, top, w - left - right, h - top - bottom);
+  const label = (v) => options.log ? `1e${v.toFixed(1)}` : options.percent ? `${Math.round(100 * v)}%` : v.toFixed(2);
+  ctx.fillText(label(hi), 2, top + 8);
+  ctx.fillText(label(lo), 2, h - bottom);
+  ctx.fillText(`episode ${x0}`, left, h - 4);
+  ctx.fillText(`${x1}`, w - right - 30, h - 4);
+  if (options.threshold !== undefined) {
+    ctx.setLineDash([4, 3]);
+    ctx.strokeStyle = "#999";
+    ctx.beginPath();
+    ctx.moveTo(left, py(options.threshold));
+    ctx.lineTo(w - right, py(options.threshold));
+    ctx.stroke();
+    ctx.setLineDash([]);
+  }
+  ctx.strokeStyle = options.color;
+  ctx.lineWidth = 1.5;
+  ctx.beginPath();
+  usable.forEach((p, i) => {
+    const x = px(p[0]), y = py(f(p[1]));
+    if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
+  });
+  ctx.stroke();
+  if (usable.length === 1) ctx.fillRect(px(usable[0][0]) - 2, py(ys[0]) - 2, 4, 4);
+}
+
+// -- push-to-talk ---------------------------------------------------------------------------
+
+async function startRecording() {
+  if (recorder || !state || !state.waiting) return;
+  const step = state.waiting.step;
+  recorder = { step, chunks: [], ready: null, stopped: false };
+  $("talk").classList.add("recording");
+  $("talk").disabled = false;
+  showError("");
+  post(`/api/hold?step=${step}`).catch(() => {});
+  recorder.ready = (async () => {
+    const stream = await navigator.mediaDevices.getUserMedia({
+      audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false },
+    });
+    const context = new AudioContext();
+    const source = context.createMediaStreamSource(stream);
+    // ScriptProcessor: deprecated but universally available, and needs no extra module file
+    const processor = context.createScriptProcessor(4096, 1, 1);
+    processor.onaudioprocess = (e) => recorder && recorder.chunks.push(new Float32Array(e.inputBuffer.getChannelData(0)));
+    source.connect(processor);
+    processor.connect(context.destination);
+    Object.assign(recorder, { stream, context, source, processor, rate: context.sampleRate });
+    recorder.limit = setTimeout(stopRecording, 1000 * (state.max_utterance_seconds - 0.5));
+  })();
+  try { await recorder.ready; } catch (e) {
+    showError(`microphone unavailable: ${e.message}`);
+    cleanUp();
+  }
+}
+
+function cleanUp() {
+  if (!recorder) return;
+  clearTimeout(recorder.limit);
+  if (recorder.processor) recorder.processor.disconnect();
+  if (recorder.source) recorder.source.disconnect();
+  if (recorder.stream) recorder.stream.getTracks().forEach((t) => t.stop());
+  if (recorder.context) recorder.context.close();
+  recorder = null;
+  $("talk").classList.remove("recording");
+}
+
+async function stopRecording() {
+  if (!recorder || recorder.stopped) return;
+  recorder.stopped = true;
+  const releasedAt = performance.now();
+  try { await recorder.ready; } catch (e) { return; }
+  if (!recorder) return;
+  const { step, chunks, rate } = recorder;
+  cleanUp();
+  const samples = concatenate(chunks);
+  if (samples.length < rate * 0.2) { showError("too short: hold the button while you speak"); return; }
+  await sendFeedback(step, encodeWav(samples, rate), releasedAt);
+}
+
+async function sendFeedback(step, body, startedAt) {
+  $("feedback-message").textContent = "listening…";
+  try {
+    const result = await post(`/api/feedback?step=${step}`, body, { "Content-Type": "audio/wav" });
+    showFeedback(result, performance.now() - startedAt);
+  } catch (e) {
+    $("feedback-message").textContent = "";
+    showError(e.message);
+  }
+}
+
+function showFeedback(result, milliseconds) {
+  $("transcript").textContent = result.transcript || "(nothing recognised)";
+  const value = $("feedback-value");
+  value.textContent = formatSigned(result.reward);
+  value.className = result.reward > 0 ? "positive" : result.reward < 0 ? "negative" : "";
+  $("feedback-message").textContent = result.message;
+  const latency = $("latency");
+  latency.textContent = `shown ${Math.round(milliseconds)} ms after you let go ` +
+    `(speech recognition and sentiment ${Math.round(1000 * result.seconds)} ms)`;
+  latency.dataset.milliseconds = String(Math.round(milliseconds));
+  showError("");
+}
+
+function concatenate(chunks) {
+  const out = new Float32Array(chunks.reduce((n, c) => n + c.length, 0));
+  let offset = 0;
+  for (const c of chunks) { out.set(c, offset); offset += c.length; }
+  return out;
+}
+
+// 16-bit PCM mono WAV at the capture rate (the server resamples to 16 kHz)
+function encodeWav(samples, rate) {
+  const buffer = new ArrayBuffer(44 + 2 * samples.length);
+  const view = new DataView(buffer);
+  const text = (offset, s) => { for (let i = 0; i < s.length; i++) view.setUint8(offset + i, s.charCodeAt(i)); };
+  text(0, "RIFF"); view.setUint32(4, 36 + 2 * samples.length, true); text(8, "WAVE");
+  text(12, "fmt "); view.setUint32(16, 16, true); view.setUint16(20, 1, true); view.setUint16(22, 1, true);
+  view.setUint32(24, rate, true); view.setUint32(28, 2 * rate, true); view.setUint16(32, 2, true);
+  view.setUint16(34, 16, true); text(36, "data"); view.setUint32(40, 2 * samples.length, true);
+  samples.forEach((v, i) => view.setInt16(44 + 2 * i, Math.max(-1, Math.min(1, v)) * 32767, true));
+  return new Blob([buffer], { type: "audio/wav" });
+}
+
+// -- wiring ---------------------------------------------------------------------------------
+
+const talk = $("talk");
+talk.addEventListener("pointerdown", (e) => { e.preventDefault(); startRecording(); });
+talk.addEventListener("pointerup", stopRecording);
+talk.addEventListener("pointerleave", stopRecording);
+document.addEventListener("keydown", (e) => {
+  if (e.code !== "Space" || e.target.tagName === "INPUT") return;
+  e.preventDefault();
+  if (!e.repeat) startRecording();
+});
+document.addEventListener("keyup", (e) => {
+  if (e.code !== "Space" || e.target.tagName === "INPUT") return;
+  e.preventDefault();
+  stopRecording();
+});
+$("skip").addEventListener("click", async () => {
+  if (!state || !state.waiting) return;
+  try { await post(`/api/skip?step=${state.waiting.step}`); } catch (e) { showError(e.message); }
+});
+$("pause").addEventListener("click", async () => {
+  try { await post(state && state.paused ? "/api/resume" : "/api/pause"); } catch (e) { showError(e.message); }
+});
+$("file-input").addEventListener("change", async (e) => {
+  const file = e.target.files[0];
+  e.target.value = "";
+  if (!file || !state || !state.waiting) { showError("no step is waiting for feedback"); return; }
+  await sendFeedback(state.waiting.step, file, performance.now());
+});
+
+poll();
