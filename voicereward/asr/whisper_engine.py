@@ -13,13 +13,15 @@ behaviour.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from voicereward.asr.base import ASREngine, ASRError, Recognition
 from voicereward.asr.models import resolve_whisper_model
 from voicereward.asr.text import normalize_text
+from voicereward.audio import pad_silence
+from voicereward.enhance import get_enhancer
 from voicereward.vad import DEFAULT_DETECTOR, SpeechDetector
 
 _MAX_WINDOW_SECONDS = 30.0
@@ -35,14 +37,18 @@ class WhisperEngine(ASREngine):
     :param beam_size: beam width; 1 is greedy decoding.
     :param compute_type: CTranslate2 weight type (``int8``, ``float32``...).
     :param cpu_threads: threads per decoding; 0 lets CTranslate2 choose.
-    :param vocabulary: phrases given to the decoder as previous text (a hint, not a grammar:
+    :param vocabulary: expected phrases (for ``hint`` and ``prefer_vocabulary``).
+    :param hint: give ``vocabulary`` to the decoder as previous text (a hint, not a grammar:
         Whisper may still output anything).
     :param prefer_vocabulary: log-probability margin (per token) within which a beam
         hypothesis that is exactly a ``vocabulary`` phrase wins over the top hypothesis;
         ``None`` keeps the top one. Speech far from every phrase is still transcribed freely.
     :param language: spoken language code (ignored by English-only models).
     :param max_new_tokens: cap on generated tokens, which stops runaway repetitions.
-    :param enhancer: optional function applied to the 16 kHz audio before recognition.
+    :param pad_seconds: silence added before and after the clip; Whisper misses the first
+        word of speech that starts at the very first sample.
+    :param enhance: a speech-enhancement front-end applied before recognition, by name
+        (see :data:`voicereward.enhance.ENHANCERS`); ``None`` for none.
     :param detector: speech detector run first (``None``: off).
     :param max_seconds: longest clip accepted.
     """
@@ -56,10 +62,12 @@ class WhisperEngine(ASREngine):
         compute_type: str = "int8",
         cpu_threads: int = 0,
         vocabulary: Sequence[str] | None = None,
+        hint: bool = True,
         prefer_vocabulary: float | None = None,
         language: str = "en",
         max_new_tokens: int = 32,
-        enhancer: Callable[[np.ndarray], np.ndarray] | None = None,
+        pad_seconds: float = 0.0,
+        enhance: str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
         max_seconds: float = 30.0,
     ) -> None:
@@ -87,14 +95,15 @@ class WhisperEngine(ASREngine):
         self.window_frames //= self._model.feature_extractor.hop_length
         self.beam_size = beam_size
         self.max_new_tokens = max_new_tokens
-        self.enhancer = enhancer
+        self.pad_seconds = pad_seconds
+        self.enhancer = get_enhancer(enhance) if enhance else None
         multilingual = self._model.model.is_multilingual
         self._language = language if multilingual else None
         self._tokenizer = Tokenizer(
             self._model.hf_tokenizer, multilingual, task="transcribe", language=self._language
         )
         self._suppress_tokens = list(get_suppressed_tokens(self._tokenizer, [-1]))
-        self.hint_tokens = self._hint_tokens(vocabulary)
+        self.hint_tokens = self._hint_tokens(vocabulary) if hint else []
         self.prefer_vocabulary = prefer_vocabulary
         self._vocabulary = {normalize_text(phrase) for phrase in vocabulary or ()}
 
@@ -108,6 +117,8 @@ class WhisperEngine(ASREngine):
     def _recognise(self, samples: np.ndarray) -> Recognition:
         if self.enhancer is not None:
             samples = self.enhancer(samples)
+        if self.pad_seconds:
+            samples = pad_silence(samples, self.pad_seconds)
         features = self._model.feature_extractor(samples)
         if features.shape[-1] > self.window_frames:
             return self._recognise_long(samples)
