@@ -1,0 +1,93 @@
+"""The batched multi-seed trainer: equal to running the seeds one by one with dqn.train."""
+
+from collections import namedtuple
+
+import numpy as np
+import pytest
+import torch
+
+from voicereward.dqn import OPTIMIZERS, DQNConfig, QNetwork, train
+from voicereward.ensemble import StackedQNetworks, check_compatible, train_ensemble
+from voicereward.env import ImageConfig, TableTaskConfig, load_images
+from voicereward.errors import UserError
+from voicereward.feedback import TextTrainer
+
+# Small rendered banks with nuisance, so runs differ in which images they draw.
+TASK = TableTaskConfig(images=ImageConfig(train_per_class=12, test_per_class=8, nuisance=0.5))
+IMAGES = load_images(TASK.images)
+
+Phrase = namedtuple("Phrase", "text label")
+PHRASES = [Phrase("good", 1), Phrase("very good", 1), Phrase("bad", -1), Phrase("so bad", -1)]
+
+
+def phrase_score(text: str) -> float:
+    """A deterministic stand-in sentiment: sign from the phrase, size from its length."""
+    return (1.0 if "good" in text else -1.0) * len(text) / 10
+
+
+def trainer_for(config: DQNConfig) -> TextTrainer | None:
+    """A trainer with its own random phrase stream, seeded like the run."""
+    return None if config.feedback == "none" else TextTrainer(phrase_score, PHRASES, config.seed)
+
+
+def grid_runs(optimizer: str, episodes: int = 60) -> list[DQNConfig]:
+    """Runs of one optimizer with each feedback schedule (short Prdc-VF period)."""
+    schedule = {"voice_feedbacks": 12, "feedback_period": 20, "feedback_per_period": 4}
+    return [
+        DQNConfig(episodes=episodes, optimizer=optimizer, feedback=f, seed=s, task=TASK, **schedule)
+        for s, f in [(0, "consec"), (1, "none"), (2, "prdc"), (3, "consec")]
+    ]
+
+
+@pytest.mark.parametrize("optimizer", OPTIMIZERS)
+def test_batched_runs_equal_sequential_runs(optimizer):
+    configs = grid_runs(optimizer)
+    batched = train_ensemble(configs, [trainer_for(c) for c in configs], IMAGES)
+    for config, together in zip(configs, batched, strict=True):
+        alone = train(config, trainer_for(config), images=IMAGES)
+        # Same trajectory: every episode's length, the same feedback values at the same times.
+        assert together.steps == alone.steps
+        assert together.feedback_episodes == alone.feedback_episodes
+        assert together.feedback_values == alone.feedback_values
+        # Same learning, up to floating-point noise (grouped vs single convolutions).
+        np.testing.assert_allclose(together.episode_losses, alone.episode_losses, atol=1e-4)
+        for name, weight in alone.q_network.state_dict().items():
+            torch.testing.assert_close(
+                together.q_network.state_dict()[name], weight, atol=1e-4, rtol=1e-3
+            )
+        assert together.per_state_accuracy == alone.per_state_accuracy
+        assert together.converged == alone.converged
+
+
+def test_runs_of_different_lengths_stop_at_their_own_episode_count():
+    configs = [
+        DQNConfig(episodes=n, optimizer="adam", seed=s, task=TASK) for s, n in [(0, 15), (1, 40)]
+    ]
+    short, long = train_ensemble(configs, images=IMAGES)
+    assert len(short.episode_losses) == 15 and len(long.episode_losses) == 40
+    alone = train(configs[0], images=IMAGES)
+    assert short.steps == alone.steps
+    np.testing.assert_allclose(short.episode_losses, alone.episode_losses, atol=1e-4)
+
+
+def test_stacked_networks_give_each_member_its_own_q_values():
+    torch.manual_seed(0)
+    networks = [QNetwork() for _ in range(3)]
+    stacked = StackedQNetworks(networks)
+    inputs = networks[0].preprocess(torch.from_numpy(np.array(IMAGES.train.images[:3])))
+    with torch.no_grad():
+        alone = torch.cat([net.q_values(inputs[i : i + 1]) for i, net in enumerate(networks)])
+        torch.testing.assert_close(stacked.q_values(inputs), alone, atol=1e-5, rtol=1e-4)
+    for i, net in enumerate(networks):
+        for name, weight in net.state_dict().items():
+            assert torch.equal(stacked.member(i).state_dict()[name], weight)
+
+
+def test_runs_that_cannot_share_an_ensemble_are_refused():
+    adam, sgd = DQNConfig(optimizer="adam", task=TASK), DQNConfig(optimizer="sgd", task=TASK)
+    with pytest.raises(UserError, match="differ only in"):
+        check_compatible([adam, sgd])
+    with pytest.raises(UserError, match="replay"):
+        check_compatible([DQNConfig(replay_size=100, task=TASK)])
+    with pytest.raises(UserError, match="needs a trainer"):
+        train_ensemble([DQNConfig(feedback="consec", episodes=5, task=TASK)], images=IMAGES)

@@ -1,0 +1,392 @@
+"""Many DQN runs in one process: the seeds of a setting trained in lockstep, batched.
+
+:func:`voicereward.dqn.train` makes one gradient step per transition on a batch of one: at
+that size torch spends its time dispatching tiny operations, not computing. This module runs
+``K`` independent runs at once, so each tensor operation does ``K`` runs' work:
+
+- **Stacked weights** (:class:`StackedQNetworks`): the ``K`` Q-networks' parameters live in one
+  tensor per layer. Convolutions run as one *grouped* convolution (``groups=K``, each run's
+  image in its own channel group); linear layers as one batched matrix product, with weights
+  stored ``(K, in, out)`` so their gradients come out contiguous (measured here: ~1.6x faster
+  than ``torch.func.vmap`` over ``functional_call``, which pays for transposed layouts).
+- **One optimizer over the stacks**: SGD, Adam, Adagrad and Adadelta are elementwise, so
+  :func:`voicereward.dqn.make_optimizer` applied to stacked tensors performs exactly each
+  run's own update. The loss is the *sum* of the runs' squared TD errors: run ``k``'s slice
+  of the gradient is run ``k``'s gradient alone.
+- **Lockstep in transitions**: at tick ``i`` every unfinished run makes its ``i``-th
+  transition. So all runs share the step counter that drives the target-network sync (every
+  5 steps) and the optimizers' step counts, as they would one by one. A run that has finished
+  its episodes is frozen (its weights copied out) and its slice is left idle.
+
+What stays **per run**, exactly as in :func:`voicereward.dqn.train`: the network's initial
+weights (``torch.manual_seed(seed)`` then :class:`~voicereward.dqn.QNetwork`), the
+environment's random stream (gymnasium's ``np_random(seed)``, drawing the start state and
+each image as :class:`~voicereward.env.TableBalancingEnv` does), the exploration generator
+(``default_rng([seed, 1])``), the feedback schedule and trainer, and the optimizer state
+(its slice of the stacks). The environment is stepped with the environment module's own
+vectorised :func:`~voicereward.env.transition`. The result therefore equals running the
+seeds one by one up to floating-point noise (grouped vs single convolutions sum in another
+order); ``tests/test_ensemble.py`` checks this against :func:`voicereward.dqn.train`.
+
+Limits: every run of an ensemble shares the optimizer, learning rate, gamma, target sync,
+network shape, task and images (they may differ in seed, feedback schedule and episodes);
+no replay buffer and no periodic evaluation (``replay_size=0``, ``eval_every=0``, the
+paper's setting).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from gymnasium.utils import seeding
+from torch import nn
+
+from voicereward.dqn import (
+    DQNConfig,
+    QNetwork,
+    TrainResult,
+    is_converged,
+    make_optimizer,
+)
+from voicereward.env import TableTaskConfig, load_images, optimal_action, transition
+from voicereward.errors import UserError
+from voicereward.feedback import FeedbackTrainer
+from voicereward.images import STATES, TableImages
+
+# Parameter-free layers that act per element or per channel, so they apply unchanged to the
+# members' outputs laid side by side (channel groups, or rows of a batched product).
+_CHANNELWISE = (
+    nn.ReLU,
+    nn.LeakyReLU,
+    nn.ELU,
+    nn.GELU,
+    nn.SiLU,
+    nn.Tanh,
+    nn.Sigmoid,
+    nn.MaxPool2d,
+    nn.AvgPool2d,
+)
+
+# Fields that may differ between the runs of one ensemble; all others must be equal.
+PER_RUN_FIELDS = ("seed", "feedback", "episodes")
+
+
+class StackedQNetworks:
+    """``K`` Q-networks of one shape, weights stacked per layer, evaluated in one pass.
+
+    Supports the layer types :class:`~voicereward.dqn.QNetwork` is built from (``Conv2d``,
+    ``Linear``, ``Flatten``, elementwise activations, pooling), taken in registration order,
+    which is the order ``QNetwork.q_values`` applies them.
+
+    :param networks: the ``K`` networks to stack (copied; they are not modified)
+    """
+
+    def __init__(self, networks: Sequence[QNetwork]) -> None:
+        self.size = len(networks)
+        self.template = networks[0]
+        per_network = [_leaf_layers(net) for net in networks]
+        self.layers: list[tuple[str, nn.Module, list[torch.Tensor]]] = []
+        for named in zip(*per_network, strict=True):
+            name, module = named[0]
+            modules = [m for _, m in named]
+            if isinstance(module, nn.Conv2d):
+                if module.groups != 1 or module.padding_mode != "zeros":
+                    raise UserError("the ensemble trainer supports plain (ungrouped) Conv2d only")
+                tensors = [
+                    torch.cat([m.weight.detach() for m in modules]),  # (K*out, in, kh, kw)
+                    torch.cat([m.bias.detach() for m in modules]),  # (K*out,)
+                ]
+            elif isinstance(module, nn.Linear):
+                tensors = [
+                    torch.stack([m.weight.detach().T for m in modules]).contiguous(),  # (K,in,out)
+                    torch.stack([m.bias.detach()[None] for m in modules]),  # (K, 1, out)
+                ]
+            elif isinstance(module, (nn.Flatten, *_CHANNELWISE)):
+                tensors = []
+            else:
+                raise UserError(f"the ensemble trainer cannot stack a {type(module).__name__}")
+            self.layers.append((name, module, [t.clone() for t in tensors]))
+
+    def parameters(self) -> list[torch.Tensor]:
+        """The stacked parameter tensors (give them to one optimizer)."""
+        return [t for _, _, tensors in self.layers for t in tensors]
+
+    def requires_grad_(self) -> StackedQNetworks:
+        """Make the stacks trainable leaves."""
+        for tensor in self.parameters():
+            tensor.requires_grad_(True)
+        return self
+
+    def clone(self) -> StackedQNetworks:
+        """A detached copy (e.g. the target networks)."""
+        copy = object.__new__(StackedQNetworks)
+        copy.size, copy.template = self.size, self.template
+        copy.layers = [(n, m, [t.detach().clone() for t in ts]) for n, m, ts in self.layers]
+        return copy
+
+    def copy_from(self, other: StackedQNetworks) -> None:
+        """theta^- <- theta for every member at once."""
+        with torch.no_grad():
+            torch._foreach_copy_(self.parameters(), [t.detach() for t in other.parameters()])
+
+    def q_values(self, inputs: torch.Tensor) -> torch.Tensor:
+        """Member ``k``'s Q-values of ``inputs[k]``: preprocessed ``(K, C, H, W)`` -> ``(K, A)``."""
+        k = self.size
+        hidden = inputs.reshape(1, k * inputs.shape[1], *inputs.shape[2:])
+        for _, module, tensors in self.layers:
+            if isinstance(module, nn.Conv2d):
+                hidden = F.conv2d(
+                    hidden,
+                    tensors[0],
+                    tensors[1],
+                    stride=module.stride,
+                    padding=module.padding,
+                    dilation=module.dilation,
+                    groups=k,
+                )
+            elif isinstance(module, _CHANNELWISE):
+                hidden = module(hidden)
+            elif isinstance(module, nn.Flatten):
+                hidden = hidden.reshape(k, 1, -1)  # each member's (C, H, W) in nn.Flatten order
+            else:
+                hidden = torch.baddbmm(tensors[1], hidden, tensors[0])
+        return hidden.reshape(k, -1)
+
+    def member(self, index: int) -> QNetwork:
+        """Member ``index`` as an ordinary :class:`~voicereward.dqn.QNetwork`."""
+        state = {}
+        for name, module, tensors in self.layers:
+            if isinstance(module, nn.Conv2d):
+                out = module.out_channels
+                state[f"{name}.weight"] = tensors[0][index * out : (index + 1) * out]
+                state[f"{name}.bias"] = tensors[1][index * out : (index + 1) * out]
+            elif isinstance(module, nn.Linear):
+                state[f"{name}.weight"] = tensors[0][index].T
+                state[f"{name}.bias"] = tensors[1][index, 0]
+        network = QNetwork(self.template.config, n_actions=self.template.head[-1].out_features)
+        network.load_state_dict({k: v.detach().clone().contiguous() for k, v in state.items()})
+        return network
+
+
+def held_out_accuracy(
+    network: QNetwork, test_inputs: torch.Tensor, labels: np.ndarray, task: TableTaskConfig
+) -> dict[str, float]:
+    """Per state, the share of held-out images whose greedy action is optimal.
+
+    The definition of :func:`voicereward.dqn.per_state_accuracy`, on inputs already
+    preprocessed by :meth:`QNetwork.preprocess`.
+    """
+    with torch.no_grad():
+        actions = network.q_values(test_inputs).argmax(dim=1).numpy()
+    return {
+        name: float(np.mean(actions[labels == i] == optimal_action(i, task)))
+        for i, name in enumerate(STATES)
+    }
+
+
+def _leaf_layers(network: nn.Module) -> list[tuple[str, nn.Module]]:
+    return [(name, m) for name, m in network.named_modules() if not list(m.children())]
+
+
+def check_compatible(configs: Sequence[DQNConfig]) -> None:
+    """Raise :class:`UserError` unless these runs can share one ensemble."""
+    if not configs:
+        raise UserError("an ensemble needs at least one run")
+    shared = [
+        dataclasses.replace(c, **{f: getattr(configs[0], f) for f in PER_RUN_FIELDS})
+        for c in configs
+    ]
+    if any(s != shared[0] for s in shared):
+        raise UserError(
+            f"runs of one ensemble may differ only in {', '.join(PER_RUN_FIELDS)}; "
+            "group them by optimizer and hyperparameters"
+        )
+    if configs[0].replay_size or configs[0].eval_every:
+        raise UserError("the ensemble trainer needs replay_size=0 and eval_every=0")
+
+
+class _RunStreams:
+    """Run ``k``'s own random streams and bookkeeping, as :func:`dqn.train` keeps them."""
+
+    def __init__(self, config: DQNConfig, indices_by_state: list[np.ndarray]) -> None:
+        self.config = config
+        self.env_rng = seeding.np_random(config.seed)[0]  # what env.reset(seed=seed) creates
+        self.explore_rng = np.random.default_rng([config.seed, 1])
+        self.indices_by_state = indices_by_state
+        self.feedback_mask = config.schedule().mask(config.episodes)
+
+    def show(self, state_index: int) -> int:
+        """The environment's draw of an image of a state (TableBalancingEnv._show)."""
+        return int(self.env_rng.choice(self.indices_by_state[state_index]))
+
+    def reset(self) -> tuple[int, int]:
+        """The environment's reset: a uniform start state and an image of it."""
+        state_index = int(self.env_rng.integers(len(STATES)))
+        return state_index, self.show(state_index)
+
+    def act(self, greedy_action: int) -> int:
+        """Epsilon-greedy with the run's own generator (same draws as dqn.train)."""
+        if self.explore_rng.random() < self.config.epsilon:
+            return int(self.explore_rng.integers(len(STATES)))
+        return greedy_action
+
+
+def train_ensemble(
+    configs: Sequence[DQNConfig],
+    trainers: Sequence[FeedbackTrainer | None] | None = None,
+    images: TableImages | None = None,
+    on_episodes: Callable[[int], None] | None = None,
+) -> list[TrainResult]:
+    """Train several runs at once; each result equals ``dqn.train(config, trainer, images)``.
+
+    :param configs: the runs (see :func:`check_compatible` for what they must share)
+    :param trainers: one feedback trainer per run (``None`` where its schedule is ``none``)
+    :param images: train/test images; by default ``configs[0].task.images``
+    :param on_episodes: called with the number of episodes finished (over all runs) since the
+        previous call, for a progress display
+    :return: one :class:`~voicereward.dqn.TrainResult` per run, in order. ``seconds`` is the
+        ensemble's training wall time divided by the number of runs (each run's share)
+    """
+    check_compatible(configs)
+    trainers = list(trainers) if trainers is not None else [None] * len(configs)
+    if len(trainers) != len(configs):
+        raise UserError("give one trainer per run")
+    first = configs[0]
+    task, size = first.task, len(configs)
+    images = images or load_images(task.images)
+    bank = images.train
+    streams = [_RunStreams(c, [bank.indices_of(s) for s in range(len(STATES))]) for c in configs]
+    for stream, trainer in zip(streams, trainers, strict=True):
+        if stream.feedback_mask.any() and trainer is None:
+            raise UserError(f"the {stream.config.feedback!r} schedule needs a trainer")
+
+    members = []
+    for config in configs:
+        torch.manual_seed(config.seed)  # same initial weights as dqn.train for this seed
+        members.append(QNetwork(config.network))
+    online = StackedQNetworks(members).requires_grad_()
+    target = online.clone()
+    optimizer = make_optimizer(first.optimizer, online.parameters(), first.learning_rate)
+    inputs = members[0].preprocess(torch.from_numpy(np.array(bank.images)))
+    state_levels = np.array(task.state_levels)
+    action_levels = np.array(task.action_levels)
+    level_to_state = {level: i for i, level in enumerate(task.state_levels)}
+
+    # Per-run bookkeeping, as numpy arrays over the K runs.
+    state = np.zeros(size, dtype=np.int64)
+    obs = np.zeros(size, dtype=np.int64)
+    for k, stream in enumerate(streams):
+        state[k], obs[k] = stream.reset()
+    step_in_episode = np.zeros(size, dtype=np.int64)
+    episode = np.zeros(size, dtype=np.int64)
+    episodes_total = np.array([c.episodes for c in configs])
+    active = np.ones(size, dtype=bool)
+    loss_sum = np.zeros(size)
+    losses = [np.full(c.episodes, np.nan) for c in configs]
+    feedback_values: list[list[float]] = [[] for _ in configs]
+    feedback_episodes = np.zeros(size, dtype=np.int64)
+    steps = np.zeros(size, dtype=np.int64)
+    finished: list[QNetwork | None] = [None] * size
+
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(first.torch_threads)
+    start = time.perf_counter()
+    tick = 0
+    try:
+        while active.any():
+            # 1. every run's Q-values of its own image; epsilon-greedy with its own generator
+            q_values = online.q_values(inputs[torch.from_numpy(obs)])
+            greedy = q_values.detach().argmax(dim=1).numpy()
+            actions = greedy.copy()
+            for k in np.flatnonzero(active):
+                actions[k] = streams[k].act(int(greedy[k]))
+
+            # 2. the environment model, all runs at once; then each run's image draw
+            next_level, rewards, terminated = transition(
+                state_levels[state], action_levels[actions], task
+            )
+            next_state = np.array([level_to_state[int(v)] for v in next_level])
+            next_obs = obs.copy()
+            for k in np.flatnonzero(active):
+                next_obs[k] = streams[k].show(int(next_state[k]))
+            rewards = rewards.astype(np.float64)
+
+            # 3. feedback in the scheduled episodes, after their first action
+            for k in np.flatnonzero(active & (step_in_episode == 0)):
+                if streams[k].feedback_mask[episode[k]]:
+                    feedback_episodes[k] += 1
+                    value = trainers[k](bool(terminated[k]))
+                    if value is not None:
+                        feedback_values[k].append(value)
+                        rewards[k] += value
+
+            # 4-5. TD targets and one gradient step for every run (finished runs masked out)
+            reward_tensor = torch.from_numpy(rewards).float()
+            with torch.no_grad():
+                next_q = target.q_values(inputs[torch.from_numpy(next_obs)]).max(dim=1).values
+            targets = torch.where(
+                torch.from_numpy(terminated), reward_tensor, reward_tensor + first.gamma * next_q
+            )
+            chosen = q_values.gather(1, torch.from_numpy(actions)[:, None]).squeeze(1)
+            squared_errors = (chosen - targets) ** 2
+            optimizer.zero_grad(set_to_none=True)
+            (squared_errors * torch.from_numpy(active)).sum().backward()
+            optimizer.step()
+            loss_sum += np.where(active, squared_errors.detach().numpy(), 0.0)
+
+            # 6. target sync on the shared step counter
+            tick += 1
+            steps += active
+            step_in_episode += active
+            if tick % first.target_sync_steps == 0:
+                target.copy_from(online)
+
+            # episode ends: record the loss, reset, or freeze a run that is done
+            truncated = ~terminated & (step_in_episode >= task.max_steps)
+            ended = active & (terminated | truncated)
+            state, obs = next_state, next_obs
+            for k in np.flatnonzero(ended):
+                losses[k][episode[k]] = loss_sum[k] / step_in_episode[k]
+                loss_sum[k], step_in_episode[k] = 0.0, 0
+                episode[k] += 1
+                if episode[k] == episodes_total[k]:
+                    active[k] = False
+                    finished[k] = online.member(int(k))
+                else:
+                    state[k], obs[k] = streams[k].reset()
+            if on_episodes is not None and ended.any():
+                on_episodes(int(ended.sum()))
+        seconds = (time.perf_counter() - start) / size
+        # Held-out evaluation on the preprocessed test bank: same greedy actions as
+        # dqn.per_state_accuracy, without converting the images again for every run.
+        test_inputs = members[0].preprocess(torch.from_numpy(np.array(images.test.images)))
+        results = []
+        for k, config in enumerate(configs):
+            accuracy = held_out_accuracy(finished[k], test_inputs, images.test.labels, task)
+            results.append(
+                TrainResult(
+                    config=config,
+                    q_network=finished[k],
+                    per_state_accuracy=accuracy,
+                    converged=is_converged(accuracy, config.convergence_threshold),
+                    steps=int(steps[k]),
+                    seconds=seconds,
+                    feedback_episodes=int(feedback_episodes[k]),
+                    feedback_given=len(feedback_values[k]),
+                    feedback_values=feedback_values[k],
+                    episode_losses=losses[k],
+                    trainer_label=(
+                        getattr(trainers[k], "label", None)
+                        if streams[k].feedback_mask.any()
+                        else None
+                    ),
+                )
+            )
+    finally:
+        torch.set_num_threads(previous_threads)
+    return results
