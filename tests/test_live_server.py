@@ -70,7 +70,7 @@ def test_non_audio_and_oversized_uploads_are_refused_with_a_message(served):
     step = waiting(client)["step"]
     not_audio = client.post(f"/api/feedback?step={step}", content=b"%PDF-1.4 not a recording")
     assert not_audio.status_code == 400
-    assert "not a readable audio file" in not_audio.json()["error"]
+    assert "the upload is not audio" in not_audio.json()["error"]
     too_long = client.post(f"/api/feedback?step={step}", content=wav_bytes(seconds=3.0))
     assert too_long.status_code == 400 and "limit is 2 s" in too_long.json()["error"]
     too_big = client.post(f"/api/feedback?step={step}", content=b"\0" * 300_000)

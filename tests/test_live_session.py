@@ -175,7 +175,7 @@ def test_uploads_that_are_not_usable_audio_are_refused(tmp_path, open_session):
     listener = ScriptedListener()
     options = LiveOptions(wait_seconds=0, max_utterance_seconds=1.0)
     session = open_session(listener, options=options, start=False)
-    with pytest.raises(AudioError, match="not a readable audio file"):
+    with pytest.raises(AudioError, match="the upload is not audio"):
         session.give_feedback(0, b"<html>not audio</html>")
     with pytest.raises(AudioError, match="limit is 1 s"):
         session.give_feedback(0, wav_bytes(seconds=2.0))

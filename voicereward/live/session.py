@@ -316,10 +316,16 @@ class LiveSession:
         self.hold(step)
         try:
             samples = load_audio(audio, max_seconds=self.options.max_utterance_seconds)
-        except AudioError:
+        except AudioError as exc:
             with self._lock:
                 self._hold_until = 0.0
-            raise
+            reason = getattr(exc.__cause__, "error_string", None)  # libsndfile's own words
+            if reason is None:
+                raise
+            raise AudioError(
+                f"the upload is not audio ({reason.rstrip('.')}): record with the button, "
+                "or send a WAV, FLAC or OGG file"
+            ) from exc
         audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
         feedback = self.listener(samples, SAMPLE_RATE)
         with self._lock:

@@ -99,7 +99,8 @@ function drawChart(canvas, points, options) {
   const py = (y) => top + (h - top - bottom) * (1 - (y - lo) / (hi - lo));
   ctx.strokeStyle = "#ccd";
   ctx.strokeRect(left, top, w - left - right, h - top - bottom);
-  const label = (v) => options.log ? `1e${v.toFixed(1)}` : options.percent ? `${Math.round(100 * v)}%` : v.toFixed(2);
+  const label = (v) => options.log ? Math.pow(10, v).toPrecision(2)
+    : options.percent ? `${Math.round(100 * v)}%` : v.toFixed(2);
   ctx.fillText(label(hi), 2, top + 8);
   ctx.fillText(label(lo), 2, h - bottom);
   ctx.fillText(`episode ${x0}`, left, h - 4);

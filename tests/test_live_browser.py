@@ -1,0 +1,192 @@
+"""The live page in a real headless Chromium whose microphone "hears" a synthesized phrase.
+
+Chromium's fake capture device plays a WAV file (``--use-file-for-fake-audio-capture``); the
+test holds push-to-talk while it plays, and checks that the page shows the transcript and a
+positive feedback value, and that the agent took the update. Needs Debian's ``chromium`` and
+``chromium-driver`` (``.ci/run`` installs them) and the ``selenium`` package (dev extra).
+
+Set ``VOICEREWARD_SCREENSHOT=docs/live.png`` to also copy the page's screenshot there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from live_helpers import SMALL
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+
+if not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()):
+    pytest.skip(
+        "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)",
+        allow_module_level=True,
+    )
+webdriver = pytest.importorskip("selenium.webdriver", reason="needs selenium (the dev extra)")
+
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.common.keys import Keys  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+from voicereward.audio import SAMPLE_RATE, save_audio  # noqa: E402
+from voicereward.env import ImageConfig, TableTaskConfig  # noqa: E402
+from voicereward.live.server import create_app  # noqa: E402
+from voicereward.live.session import LiveOptions, LiveSession  # noqa: E402
+from voicereward.reward import VoiceFeedback  # noqa: E402
+from voicereward.tts import synthesize  # noqa: E402
+
+PHRASE = "Well done"
+HOLD_SECONDS = 2.0
+POLL_SECONDS = 0.25  # the page's polling period (app.js POLL_MS)
+BROWSER_SESSION = SMALL | {
+    "voice_feedbacks": 5,
+    # the environment's default nuisance, so the screenshot shows realistic images
+    "task": TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=2)),
+}
+
+
+def spoken_phrase_wav(path: Path) -> Path:
+    """The phrase, with a little silence before and enough after to outlast the hold."""
+    speech = synthesize(PHRASE)
+    silence = np.zeros(int(0.3 * SAMPLE_RATE), dtype=np.float32)
+    tail = np.zeros(int(HOLD_SECONDS * SAMPLE_RATE), dtype=np.float32)
+    save_audio(path, np.concatenate([silence, speech, tail]))
+    return path
+
+
+class ServerThread:
+    """uvicorn serving an app on a free loopback port, in a background thread."""
+
+    def __init__(self, app) -> None:
+        import uvicorn
+
+        self.socket = socket.socket()
+        self.socket.bind(("127.0.0.1", 0))
+        self.url = f"http://127.0.0.1:{self.socket.getsockname()[1]}/"
+        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+        self.thread = threading.Thread(target=self.server.run, args=([self.socket],))
+
+    def __enter__(self) -> ServerThread:
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while not self.server.started:
+            if time.monotonic() > deadline or not self.thread.is_alive():
+                raise RuntimeError("the live server did not start")
+            time.sleep(0.05)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.server.should_exit = True
+        self.thread.join(30)
+
+
+def chromium(fake_audio: Path, profile: Path):
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-quic",
+        "--no-first-run",
+        "--window-size=1040,1000",
+        "--autoplay-policy=no-user-gesture-required",
+        "--use-fake-ui-for-media-stream",
+        "--use-fake-device-for-media-stream",
+        f"--use-file-for-fake-audio-capture={fake_audio}%noloop",
+        f"--user-data-dir={profile}",
+    ):
+        options.add_argument(flag)
+    return webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
+
+
+def message_of(browser) -> str:
+    return browser.find_element(By.ID, "feedback-message").text
+
+
+@pytest.fixture(scope="module")
+def listener():
+    """The real pipeline (Whisper + the embedded sentiment model), loaded once."""
+    return VoiceFeedback()
+
+
+def test_push_to_talk_in_chromium_gives_the_waiting_step_a_positive_feedback(tmp_path, listener):
+    session_dir = tmp_path / "session"
+    options = LiveOptions(wait_seconds=0, eval_seconds=60)
+    session = LiveSession(str(session_dir), listener, BROWSER_SESSION, options)
+    fake_audio = spoken_phrase_wav(tmp_path / "well_done.wav")
+    not_audio = tmp_path / "notes.txt"
+    not_audio.write_text("this is not a recording")
+
+    with ServerThread(create_app(session)) as server:
+        browser = chromium(fake_audio, tmp_path / "profile")
+        try:
+            wait = WebDriverWait(browser, 30)
+            browser.get(server.url)
+            talk = browser.find_element(By.ID, "talk")
+            wait.until(lambda _: talk.is_enabled())
+            waiting_step = session.snapshot()["waiting"]["step"]
+
+            ActionChains(browser).click_and_hold(talk).pause(HOLD_SECONDS).release().perform()
+            released = time.perf_counter()
+            latency = wait.until(
+                lambda b: b.find_element(By.ID, "latency").get_attribute("data-milliseconds")
+            )
+            seen_after = time.perf_counter() - released
+            transcript = browser.find_element(By.ID, "transcript").text
+            value = browser.find_element(By.ID, "feedback-value").text
+            message = message_of(browser)
+            print(
+                f"\nrelease -> feedback shown: {latency} ms (page clock), "
+                f"{1000 * seen_after:.0f} ms (test clock); heard {transcript!r} -> {value}"
+            )
+            assert "well done" in transcript.lower()
+            assert float(value) > 0
+            assert message == f"applied to step {waiting_step}"
+            wait.until(lambda b: b.find_element(By.ID, "remaining").text == "4 / 5")
+            wait.until(lambda b: int(b.find_element(By.ID, "steps").text) > waiting_step)
+            time.sleep(2 * POLL_SECONDS)  # let the page redraw the next waiting step
+            screenshot = tmp_path / "live.png"
+            browser.save_screenshot(str(screenshot))
+            if target := os.environ.get("VOICEREWARD_SCREENSHOT"):
+                shutil.copyfile(screenshot, target)
+
+            # the space bar is push-to-talk too (the fake microphone starts its file again)
+            second_step = wait.until(lambda _: session.snapshot()["waiting"])["step"]
+            browser.execute_script("document.activeElement.blur()")  # keys go to the page
+            ActionChains(browser).key_down(Keys.SPACE).pause(HOLD_SECONDS).key_up(
+                Keys.SPACE
+            ).perform()
+            wait.until(lambda b: b.find_element(By.ID, "remaining").text == "3 / 5")
+            assert f"applied to step {second_step}" in message_of(browser)
+
+            # a file that is not audio: refused, and the page says why
+            third_step = wait.until(lambda _: session.snapshot()["waiting"])["step"]
+            browser.find_element(By.ID, "file-input").send_keys(str(not_audio))
+            error = wait.until(lambda b: b.find_element(By.ID, "error").text)
+            assert "the upload is not audio" in error
+            assert session.snapshot()["waiting"]["step"] == third_step
+        finally:
+            browser.quit()
+
+    events = [json.loads(line) for line in (session_dir / "events.jsonl").read_text().splitlines()]
+    applied = [e for e in events if e["applied"]]
+    assert [e["step"] for e in applied] == [waiting_step, second_step]
+    for event in applied:
+        assert "well done" in event["transcript"].lower() and event["reward"] > 0
+        assert (session_dir / event["audio"]).is_file()
+    assert session.counters.feedback_applied == 2
