@@ -2,6 +2,8 @@
 
 Speech is synthesized with espeak-ng (:mod:`voicereward.tts`), so the run is reproducible and
 offline. Each engine runs in its own fresh process, so its load time and peak RSS are its own.
+Latency is wall-clock seconds per utterance (``p50``/``p95``) and the process CPU time per
+utterance (``cpu50``, all threads), which is less distorted when other jobs share the cores.
 "Exact" compares :func:`voicereward.asr.text.normalize_text` of the transcript and of the
 phrase (lower case, punctuation dropped, contractions kept as spoken).
 
@@ -66,6 +68,7 @@ class Cell:
     wer: float
     p50_s: float
     p95_s: float
+    cpu_p50_s: float
     no_speech: int
 
 
@@ -132,8 +135,10 @@ def run_engine(name: str, options: dict, clips: list[Clip], queue) -> None:
     engine.transcribe(clips[0].audio, 16000)  # warm-up: first-call allocations
     results = []
     for clip in clips:
+        cpu_before = time.process_time()
         transcript = engine.transcribe(clip.audio, 16000)
-        results.append((transcript.text, transcript.seconds, transcript.reason))
+        cpu_seconds = time.process_time() - cpu_before
+        results.append((transcript.text, transcript.seconds, transcript.reason, cpu_seconds))
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     queue.put(
         {"engine": engine.name, "load_s": load_seconds, "rss_mb": peak_rss_mb, "results": results}
@@ -179,6 +184,7 @@ def score(spec: str, phrase_set: str, clips: list[Clip], report: dict) -> list[C
                 wer=word_error_rate(references, hypotheses),
                 p50_s=statistics.median(seconds),
                 p95_s=seconds[min(len(seconds) - 1, int(0.95 * len(seconds)))],
+                cpu_p50_s=statistics.median(report["results"][i][3] for i in indices),
                 no_speech=sum(report["results"][i][2] is not None for i in indices),
             )
         )
@@ -188,7 +194,7 @@ def score(spec: str, phrase_set: str, clips: list[Clip], report: dict) -> list[C
 def print_table(cells: list[Cell], reports: dict[str, dict]) -> None:
     header = (
         f"{'engine':44} {'set':8} {'voice':18} {'cond':6} {'n':>4} {'exact%':>7} {'WER%':>6}"
-        f" {'p50ms':>6} {'p95ms':>6} {'empty':>5}"
+        f" {'p50ms':>6} {'p95ms':>6} {'cpu50':>6} {'empty':>5}"
     )
     print(header)
     print("-" * len(header))
@@ -196,7 +202,8 @@ def print_table(cells: list[Cell], reports: dict[str, dict]) -> None:
         print(
             f"{cell.engine[:44]:44} {cell.phrase_set:8} {cell.voice[:18]:18} {cell.condition:6}"
             f" {cell.clips:4d} {100 * cell.exact:7.1f} {100 * cell.wer:6.1f}"
-            f" {1000 * cell.p50_s:6.0f} {1000 * cell.p95_s:6.0f} {cell.no_speech:5d}"
+            f" {1000 * cell.p50_s:6.0f} {1000 * cell.p95_s:6.0f} {1000 * cell.cpu_p50_s:6.0f}"
+            f" {cell.no_speech:5d}"
         )
     print()
     for spec, report in reports.items():
@@ -241,7 +248,7 @@ def main(argv: list[str] | None = None) -> None:
             all_cells.extend(score(spec, phrase_set, clips, report))
             misses = [
                 (clip.voice, clip.condition, clip.text, text)
-                for clip, (text, _s, _r) in zip(clips, report["results"], strict=True)
+                for clip, (text, *_rest) in zip(clips, report["results"], strict=True)
                 if normalize_text(clip.text) != normalize_text(text)
             ]
             for miss in misses[: args.misses]:

@@ -112,7 +112,124 @@ def dataset_show(as_json: bool, path: str | None) -> None:
 
 
 # --- synth (voicereward.tts) -------------------------------------------------------------
+def _split_list(value: str) -> list[str]:
+    return [item.strip() for item in value.split(",") if item.strip()]
+
+
+@main.command("synth")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@click.option(
+    "--voices",
+    default=None,
+    help="Comma-separated espeak-ng voices (default: the built-in English voices).",
+)
+@click.option(
+    "--snr",
+    default="clean",
+    show_default=True,
+    help="Comma-separated conditions: 'clean' and/or white-noise SNRs in dB, e.g. clean,10,5.",
+)
+@click.option("--rate", default=175, show_default=True, help="Speaking rate, words per minute.")
+@click.option("--pitch", default=50, show_default=True, help="Base pitch, 0-100.")
+@click.option("--seed", default=0, show_default=True, help="Seed of the added noise.")
+@click.option(
+    "--dataset",
+    "dataset_path",
+    default=None,
+    type=click.Path(exists=True, dir_okay=False),
+    help="Phrase CSV to speak (default: the 100-phrase dataset).",
+)
+@friendly_errors
+def synth_command(
+    out: str,
+    voices: str | None,
+    snr: str,
+    rate: int,
+    pitch: int,
+    seed: int,
+    dataset_path: str | None,
+) -> None:
+    """Speak the dataset with synthesized voices: WAV files plus manifest.csv in OUT."""
+    from voicereward import tts
+    from voicereward.corpora import load_dataset
+
+    try:
+        snrs = [None if item == "clean" else float(item) for item in _split_list(snr)]
+    except ValueError as exc:
+        raise UserError(f"--snr takes 'clean' or numbers in dB, got {snr!r}") from exc
+    phrases = [tts.SpokenPhrase(p.text, p.label) for p in load_dataset(dataset_path)]
+    manifest = tts.write_synthesized_set(
+        phrases,
+        out,
+        voices=_split_list(voices) if voices else tts.DEFAULT_VOICES,
+        snrs_db=snrs,
+        rate=rate,
+        pitch=pitch,
+        seed=seed,
+    )
+    click.echo(f"wrote {manifest}")
+
+
 # --- asr (voicereward.asr) ---------------------------------------------------------------
+@main.command("transcribe")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option(
+    "--engine",
+    default="whisper",
+    show_default=True,
+    type=click.Choice(["whisper", "vosk", "pocketsphinx"]),
+    help="Speech recogniser.",
+)
+@click.option("--model", default=None, help="Whisper model name/folder, or Vosk model folder.")
+@click.option("--lang", default=None, help="Vosk language (e.g. ko, shipped as a wheel).")
+@click.option(
+    "--vocabulary",
+    default=None,
+    help="'dataset' (the 100 phrases), 'none', or a text file with one phrase per line.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object per file.")
+@friendly_errors
+def transcribe_command(
+    files: tuple[str, ...],
+    engine: str,
+    model: str | None,
+    lang: str | None,
+    vocabulary: str | None,
+    as_json: bool,
+) -> None:
+    """Transcribe audio FILES offline and print what was heard."""
+    import dataclasses
+    import json
+    from pathlib import Path
+
+    from voicereward.asr import load_engine
+
+    options: dict = {}
+    if model is not None:
+        options["model"] = model
+    if lang is not None:
+        options["lang"] = lang
+    if vocabulary == "dataset":
+        from voicereward.corpora import load_dataset
+
+        options["vocabulary"] = [p.text for p in load_dataset()]
+    elif vocabulary == "none":
+        options["vocabulary"] = None
+    elif vocabulary is not None:
+        if not Path(vocabulary).is_file():
+            raise UserError(f"--vocabulary: no such file {vocabulary}")
+        lines = Path(vocabulary).read_text(encoding="utf-8").splitlines()
+        options["vocabulary"] = [line.strip() for line in lines if line.strip()]
+    recogniser = load_engine(engine, **options)
+    for file in files:
+        transcript = recogniser.transcribe(file)
+        if as_json:
+            click.echo(json.dumps({"file": file, **dataclasses.asdict(transcript)}))
+        else:
+            shown = transcript.text or f"({transcript.reason})"
+            click.echo(f"{file}\t{shown}")
+
+
 # --- sentiment / reward / eval (voicereward.sentiment, .reward, .evaluation) -------------
 
 

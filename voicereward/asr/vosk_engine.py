@@ -35,8 +35,10 @@ class VoskEngine(ASREngine):
     :param model: a Vosk model folder; if ``None``, ``lang`` picks one.
     :param lang: a language whose model ships in a wheel (``ko``), or any Vosk language code
         for vosk to download (needs a network).
-    :param vocabulary: restrict recognition to these phrases (a Vosk grammar); speech that
-        matches none comes back empty with reason ``"out of grammar"``.
+    :param vocabulary: restrict recognition to these phrases (a Vosk grammar). With a model
+        that has an ``[unk]`` word, speech that matches none comes back empty with reason
+        ``"out of grammar"``; a model without one (the shipped Korean model) forces speech onto
+        the nearest phrase, which :attr:`rejects_out_of_grammar` tells.
     :param detector: speech detector run first (``None``: off).
     :param max_seconds: longest clip accepted.
     """
@@ -58,7 +60,14 @@ class VoskEngine(ASREngine):
         self._model = _load_model(vosk, model, lang)
         self.name = f"vosk:{Path(model).name if model else lang}"
         phrases = [normalize_text(phrase) for phrase in vocabulary or ()]
-        self._grammar = json.dumps([*phrases, _UNKNOWN]) if phrases else None
+        words = {word for phrase in phrases for word in phrase.split()}
+        missing = sorted(word for word in words if self._model.vosk_model_find_word(word) < 0)
+        if missing:
+            raise ASRError(f"words not in the Vosk model's vocabulary: {', '.join(missing)}")
+        self.rejects_out_of_grammar = self._model.vosk_model_find_word(_UNKNOWN) >= 0
+        """Whether speech outside ``vocabulary`` can come back as out of grammar."""
+        grammar = [*phrases, _UNKNOWN] if self.rejects_out_of_grammar else phrases
+        self._grammar = json.dumps(grammar, ensure_ascii=False) if phrases else None
         self._lock = threading.Lock()
 
     def _recognise(self, samples: np.ndarray) -> Recognition:
@@ -76,7 +85,7 @@ class VoskEngine(ASREngine):
         pieces.append(json.loads(recogniser.FinalResult()))
         words = [word for piece in pieces for word in piece.get("result", [])]
         known = [word for word in words if word["word"] != _UNKNOWN]
-        if self._grammar is not None and len(known) < len(words):
+        if self._grammar is not None and (len(known) < len(words) or not known):
             return Recognition("", None, OUT_OF_GRAMMAR)
         text = " ".join(word["word"] for word in known)
         confidence = float(np.mean([word["conf"] for word in known])) if known else None

@@ -1,0 +1,35 @@
+"""voicereward.asr.text: the normalisation behind "exact match", and word error rate."""
+
+import pytest
+
+from voicereward.asr.text import normalize_text, word_error_rate, word_errors
+
+
+@pytest.mark.parametrize(
+    ("raw", "normal"),
+    [
+        ("Well done!", "well done"),
+        ("  No, that's   wrong. ", "no that's wrong"),
+        ("That\u2019s it", "that's it"),
+        ("Re-do it", "re do it"),
+        ("'Quoted'", "quoted"),
+        ("", ""),
+    ],
+)
+def test_normalize_text(raw, normal):
+    assert normalize_text(raw) == normal
+
+
+def test_contractions_are_not_expanded():
+    assert normalize_text("That's wrong") != normalize_text("That is wrong")
+
+
+def test_word_errors_counts_edits():
+    assert word_errors("that is not how you do it", "that is how you do it") == (1, 7)
+    assert word_errors("well done", "welcome") == (2, 2)
+    assert word_errors("Good job.", "good job") == (0, 2)
+
+
+def test_corpus_wer_weights_by_reference_length():
+    assert word_error_rate(["a b c d", "e"], ["a b c d", "x"]) == pytest.approx(1 / 5)
+    assert word_error_rate([], []) == 0.0
