@@ -25,11 +25,13 @@ from live_helpers import SMALL
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
 
+MISSING = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
 if not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()):
-    pytest.skip(
-        "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)",
-        allow_module_level=True,
-    )
+    # CI sets VOICEREWARD_REQUIRE_BROWSER=1 after installing them: there a skip would hide a
+    # broken install, so it fails instead
+    if os.environ.get("VOICEREWARD_REQUIRE_BROWSER") == "1":
+        raise RuntimeError(MISSING)
+    pytest.skip(MISSING, allow_module_level=True)
 webdriver = pytest.importorskip("selenium.webdriver", reason="needs selenium (the dev extra)")
 
 from selenium.webdriver.chrome.service import Service  # noqa: E402
@@ -47,7 +49,6 @@ from voicereward.tts import synthesize  # noqa: E402
 
 PHRASE = "Well done"
 HOLD_SECONDS = 2.0
-POLL_SECONDS = 0.25  # the page's polling period (app.js POLL_MS)
 BROWSER_SESSION = SMALL | {
     "voice_feedbacks": 5,
     # the environment's default nuisance, so the screenshot shows realistic images
@@ -118,6 +119,15 @@ def message_of(browser) -> str:
     return browser.find_element(By.ID, "feedback-message").text
 
 
+def page_shows_waiting(browser, session: LiveSession) -> int:
+    """Wait until the page shows the step the session waits on; returns that step."""
+    step = WebDriverWait(browser, 30).until(lambda _: session.snapshot()["waiting"])["step"]
+    WebDriverWait(browser, 30).until(
+        lambda b: b.find_element(By.ID, "prompt").text.startswith(f"Step {step} ")
+    )
+    return step
+
+
 @pytest.fixture(scope="module")
 def listener():
     """The real pipeline (Whisper + the embedded sentiment model), loaded once."""
@@ -138,8 +148,7 @@ def test_push_to_talk_in_chromium_gives_the_waiting_step_a_positive_feedback(tmp
             wait = WebDriverWait(browser, 30)
             browser.get(server.url)
             talk = browser.find_element(By.ID, "talk")
-            wait.until(lambda _: talk.is_enabled())
-            waiting_step = session.snapshot()["waiting"]["step"]
+            waiting_step = page_shows_waiting(browser, session)
 
             ActionChains(browser).click_and_hold(talk).pause(HOLD_SECONDS).release().perform()
             released = time.perf_counter()
@@ -159,14 +168,13 @@ def test_push_to_talk_in_chromium_gives_the_waiting_step_a_positive_feedback(tmp
             assert message == f"applied to step {waiting_step}"
             wait.until(lambda b: b.find_element(By.ID, "remaining").text == "4 / 5")
             wait.until(lambda b: int(b.find_element(By.ID, "steps").text) > waiting_step)
-            time.sleep(2 * POLL_SECONDS)  # let the page redraw the next waiting step
+            second_step = page_shows_waiting(browser, session)
             screenshot = tmp_path / "live.png"
             browser.save_screenshot(str(screenshot))
             if target := os.environ.get("VOICEREWARD_SCREENSHOT"):
                 shutil.copyfile(screenshot, target)
 
             # the space bar is push-to-talk too (the fake microphone starts its file again)
-            second_step = wait.until(lambda _: session.snapshot()["waiting"])["step"]
             browser.execute_script("document.activeElement.blur()")  # keys go to the page
             ActionChains(browser).key_down(Keys.SPACE).pause(HOLD_SECONDS).key_up(
                 Keys.SPACE
@@ -175,7 +183,7 @@ def test_push_to_talk_in_chromium_gives_the_waiting_step_a_positive_feedback(tmp
             assert f"applied to step {second_step}" in message_of(browser)
 
             # a file that is not audio: refused, and the page says why
-            third_step = wait.until(lambda _: session.snapshot()["waiting"])["step"]
+            third_step = page_shows_waiting(browser, session)
             browser.find_element(By.ID, "file-input").send_keys(str(not_audio))
             error = wait.until(lambda b: b.find_element(By.ID, "error").text)
             assert "the upload is not audio" in error
