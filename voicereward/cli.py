@@ -660,8 +660,9 @@ def live_command(
     and say how it did. Ctrl+C stops and saves; run again with the same --session to resume.
     """
     from voicereward.env import ImageConfig, TableTaskConfig
+    from voicereward.live.record import SessionRecord
     from voicereward.live.server import serve
-    from voicereward.live.session import LiveOptions, LiveSession
+    from voicereward.live.session import LiveOptions, LiveSession, resolve_config
     from voicereward.reward import VoiceFeedback
 
     overrides = {
@@ -676,6 +677,8 @@ def live_command(
     }
     if image_folder is not None:
         overrides["task"] = TableTaskConfig(images=ImageConfig(folder=image_folder))
+    # refuse contradicting settings before the models take seconds to load
+    resolve_config(SessionRecord(session_dir).load_config(), overrides)
     click.echo("loading the speech and sentiment models...", err=True)
     listener = VoiceFeedback(asr_engine, sentiment_model)
     session = LiveSession(session_dir, listener, overrides, LiveOptions(wait_seconds=wait_seconds))
