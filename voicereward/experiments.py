@@ -1,0 +1,561 @@
+"""The paper's experiments (section 4.2) in one call: the grid, its runs, where they go.
+
+**The grid.** Tables 4 and 5 of the paper: feedback {none, consec, prdc} x optimizer
+{sgd, adam} and {none, consec} x {adagrad, adadelta}, 30 runs per setting
+(:data:`PAPER_GRID`), each run a :func:`voicereward.dqn.train` with Table 3's defaults and
+its own seed (network, environment stream, exploration, trainer's phrase and voice draws).
+Every run sees the same rendered image set (``ImageConfig`` seed 0), as the paper's 30 runs
+shared one dataset.
+
+**Feedback sources.** A :class:`FeedbackSource` holds what a trainer kind needs, computed once
+in the parent process and shipped to the workers: nothing for ``oracle``; the sentiment score
+of each phrase text for ``text``; the full ``audio -> ASR -> sentiment`` output (``to_reward``)
+of every (voice, phrase) clip for ``voice``. The pipeline is deterministic, so computing each
+clip once and reusing it is exactly what a :class:`~voicereward.feedback.VoiceTrainer` does
+inside one run; the clip values are also cached on disk (:func:`clip_cache_dir`) under a
+fingerprint of the pipeline (its source files, the sentiment head, the dataset, the voices),
+so a changed pipeline never reuses old values.
+
+**Runs and batches.** Runs of one optimizer are trained together by
+:func:`voicereward.ensemble.train_ensemble` (same results as one by one, many times faster);
+batches run on a local process pool (default) or a Ray cluster. Each finished run is stored
+at once in an :class:`~voicereward.experiment_store.ResultStore` under :func:`run_key`, a hash
+of its full configuration; a rerun skips what is stored, so a crashed or interrupted grid
+resumes where it was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from voicereward.dqn import OPTIMIZERS, DQNConfig
+from voicereward.errors import UserError
+from voicereward.experiment_store import ResultStore, RunRecord
+from voicereward.feedback import FEEDBACK_KINDS, TRAINER_KINDS, FeedbackTrainer
+
+PAPER_GRID: dict[str, tuple[str, ...]] = {
+    "sgd": ("none", "consec", "prdc"),
+    "adam": ("none", "consec", "prdc"),
+    "adagrad": ("none", "consec"),
+    "adadelta": ("none", "consec"),
+}
+"""Settings of Tables 4 and 5: the feedback schedules run with each optimizer."""
+
+PAPER_RUNS = 30
+"""Runs per setting in the paper."""
+
+BACKENDS = ("local", "ray")
+
+# Files whose code decides a run's outcome; their hash is stored with each run (for audit)
+# and is part of the clip-cache fingerprint for the voice pipeline's files.
+_PACKAGE_DIR = Path(__file__).resolve().parent
+TRAINING_SOURCES = ("dqn.py", "env.py", "images.py", "feedback.py", "ensemble.py")
+PIPELINE_SOURCES = ("reward.py", "sentiment.py", "tts.py", "audio.py", "vad.py", "asr")
+
+
+# --- the grid --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the grid.
+
+    :param optimizer: one of :data:`voicereward.dqn.OPTIMIZERS`
+    :param feedback: schedule ``none``, ``consec`` or ``prdc``
+    :param seed: the run's seed
+    :param episodes: training episodes
+    :param trainer: who gives feedback (``oracle``, ``text``, ``voice``); recorded as
+        ``none`` for the baseline, which hears nobody
+    """
+
+    optimizer: str
+    feedback: str
+    seed: int
+    episodes: int
+    trainer: str
+
+    @property
+    def setting(self) -> tuple[str, str]:
+        """(optimizer, feedback): the cell of Tables 4 and 5 this run belongs to."""
+        return self.optimizer, self.feedback
+
+    def config(self, base: DQNConfig) -> DQNConfig:
+        """The run's full training configuration."""
+        return dataclasses.replace(
+            base,
+            optimizer=self.optimizer,
+            feedback=self.feedback,
+            seed=self.seed,
+            episodes=self.episodes,
+        )
+
+
+def plan_grid(
+    runs: int = PAPER_RUNS,
+    episodes: int = 20_000,
+    optimizers: Sequence[str] | None = None,
+    feedbacks: Sequence[str] | None = None,
+    trainer: str = "voice",
+) -> list[RunSpec]:
+    """The runs of the paper's grid, narrowed to some optimizers and schedules.
+
+    Seeds are ``0 .. runs - 1`` in every setting, so settings differ only in what they test.
+    """
+    optimizers = list(optimizers or PAPER_GRID)
+    feedbacks = list(feedbacks or FEEDBACK_KINDS)
+    for name in optimizers:
+        if name not in OPTIMIZERS:
+            raise UserError(f"unknown optimizer {name!r}; use some of {', '.join(OPTIMIZERS)}")
+    for name in feedbacks:
+        if name not in FEEDBACK_KINDS:
+            raise UserError(f"unknown feedback {name!r}; use some of {', '.join(FEEDBACK_KINDS)}")
+    if trainer not in TRAINER_KINDS:
+        raise UserError(f"unknown trainer {trainer!r}; use one of {', '.join(TRAINER_KINDS)}")
+    if runs < 1 or episodes < 1:
+        raise UserError("--runs and --episodes must be at least 1")
+    specs = [
+        RunSpec(optimizer, feedback, seed, episodes, "none" if feedback == "none" else trainer)
+        for optimizer in optimizers
+        for feedback in PAPER_GRID[optimizer]
+        if feedback in feedbacks
+        for seed in range(runs)
+    ]
+    if not specs:
+        raise UserError(
+            "that selection has no setting of the paper's grid (Prdc-VF was only run with "
+            "sgd and adam)"
+        )
+    return specs
+
+
+def run_key(config: DQNConfig, source_fingerprint: dict[str, Any]) -> str:
+    """SHA-256 of a run's full configuration: every DQNConfig field (task, images, network
+    included) and the feedback source's fingerprint (trainer kind, pipeline)."""
+    canonical = json.dumps(
+        {"config": asdict(config), "feedback_source": source_fingerprint},
+        sort_keys=True,
+        default=str,
+    )
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> list[list[RunSpec]]:
+    """Group runs of one optimizer into ensembles of at most ``batch_size`` runs.
+
+    Each optimizer's runs are cut into equal parts, at least ``workers`` of them when there
+    are that many runs, so the workers stay busy until the end.
+    """
+    if batch_size < 1:
+        raise UserError("--batch-size must be at least 1")
+    batches = []
+    by_optimizer: dict[str, list[RunSpec]] = {}
+    for spec in specs:
+        by_optimizer.setdefault(spec.optimizer, []).append(spec)
+    for group in by_optimizer.values():
+        parts = max(math.ceil(len(group) / batch_size), min(workers, len(group)))
+        size = math.ceil(len(group) / parts)
+        batches += [group[i : i + size] for i in range(0, len(group), size)]
+    return sorted(batches, key=len, reverse=True)  # longest first: less idle time at the end
+
+
+# --- feedback sources ------------------------------------------------------------------------
+
+
+def _not_precomputed(*_: Any) -> None:
+    raise RuntimeError("a clip was not precomputed; build the source with build_feedback_source")
+
+
+@dataclass
+class FeedbackSource:
+    """What a trainer kind needs, precomputed once; makes each run's own trainer.
+
+    :param kind: ``oracle``, ``text`` or ``voice``
+    :param phrases: the feedback dataset as (text, label) pairs
+    :param voices: the synthetic voices (``voice`` only)
+    :param values: ``text``: phrase -> sentiment score; ``voice``: ``"voice\\ttext"`` ->
+        the pipeline's feedback value, or None when the pipeline understood nothing
+    :param fingerprint: what the values depend on (part of every run's key)
+    """
+
+    kind: str
+    phrases: list[tuple[str, int]] = field(default_factory=list)
+    voices: list[str] = field(default_factory=list)
+    values: dict[str, float | None] = field(default_factory=dict)
+    fingerprint: dict[str, Any] = field(default_factory=dict)
+
+    def trainer(self, seed: int) -> FeedbackTrainer:
+        """The run's trainer: the same draws as ``feedback.make_trainer(kind, seed)``."""
+        from voicereward.feedback import OracleTrainer, TextTrainer, VoiceTrainer
+
+        phrases = [_Phrase(text, label) for text, label in self.phrases]
+        if self.kind == "oracle":
+            return OracleTrainer()
+        if self.kind == "text":
+            return TextTrainer(self.values.__getitem__, phrases, seed)
+        cache = {tuple(key.split("\t", 1)): value for key, value in self.values.items()}
+        return VoiceTrainer(_not_precomputed, _not_precomputed, phrases, self.voices, seed, cache)
+
+
+@dataclass(frozen=True)
+class _Phrase:
+    text: str
+    label: int
+
+
+def _sha256_of(paths: Iterable[Path]) -> str:
+    digest = hashlib.sha256()
+    for path in sorted(paths):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _sources(names: Iterable[str]) -> list[Path]:
+    files = []
+    for name in names:
+        path = _PACKAGE_DIR / name
+        files += sorted(path.rglob("*.py")) if path.is_dir() else [path]
+    return [f for f in files if f.is_file()]
+
+
+def training_code_fingerprint() -> str:
+    """Hash of the modules that train and evaluate a run (stored with each run)."""
+    return _sha256_of(_sources(TRAINING_SOURCES))
+
+
+def clip_cache_dir() -> Path:
+    """Where precomputed pipeline outputs are cached: ``$VOICEREWARD_CACHE`` or
+    ``$XDG_CACHE_HOME/voicereward`` (default ``~/.cache/voicereward``), sub-folder ``clips``."""
+    root = os.environ.get("VOICEREWARD_CACHE") or (
+        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "voicereward"
+    )
+    return Path(root) / "clips"
+
+
+def source_fingerprint(kind: str) -> dict[str, Any]:
+    """What a trainer kind's feedback values depend on (hashes of files, no model loaded)."""
+    if kind == "oracle":
+        return {"trainer": "oracle", "value": 1.0}
+    from voicereward.corpora import DATASET_PATH
+    from voicereward.sentiment import DEFAULT_MODEL, HEAD_PATH
+
+    if kind == "text":
+        return {
+            "trainer": "text",
+            "sentiment": DEFAULT_MODEL,
+            "sentiment_head": _sha256_of([HEAD_PATH]),
+            "sentiment_code": _sha256_of(_sources(["sentiment.py"])),
+            "dataset": _sha256_of([DATASET_PATH]),
+        }
+    if kind == "voice":
+        from voicereward import tts
+
+        return {
+            "trainer": "voice",
+            "pipeline": "tts.synthesize -> reward.to_reward (default ASR and sentiment)",
+            "pipeline_code": _sha256_of(_sources(PIPELINE_SOURCES)),
+            "sentiment_head": _sha256_of([HEAD_PATH]),
+            "dataset": _sha256_of([DATASET_PATH]),
+            "voices": list(tts.DEFAULT_VOICES),
+        }
+    raise UserError(f"unknown trainer {kind!r}; use one of {', '.join(TRAINER_KINDS)}")
+
+
+def build_feedback_source(
+    kind: str,
+    cache_dir: Path | None = None,
+    on_clip: Callable[[int, int], None] | None = None,
+) -> FeedbackSource:
+    """Precompute a trainer kind's feedback values (voice: every clip, cached on disk).
+
+    :param kind: ``oracle``, ``text`` or ``voice``
+    :param cache_dir: clip cache folder (default :func:`clip_cache_dir`)
+    :param on_clip: progress, called with (clips done, clips in all) while computing clips
+    """
+    fingerprint = source_fingerprint(kind)
+    if kind == "oracle":
+        return FeedbackSource("oracle", fingerprint=fingerprint)
+    from voicereward.corpora import load_dataset
+
+    phrases = [(p.text, p.label) for p in load_dataset()]
+    if kind == "text":
+        from voicereward.sentiment import load_sentiment
+
+        texts = sorted({text for text, _ in phrases})
+        scores = load_sentiment().score_batch(texts)
+        values = dict(zip(texts, (float(v) for v in scores), strict=True))
+        return FeedbackSource("text", phrases, [], values, fingerprint)
+    return _voice_source(phrases, fingerprint, cache_dir or clip_cache_dir(), on_clip)
+
+
+def _voice_source(
+    phrases: list[tuple[str, int]],
+    fingerprint: dict[str, Any],
+    cache_dir: Path,
+    on_clip: Callable[[int, int], None] | None,
+) -> FeedbackSource:
+    """Every (voice, phrase) clip through tts.synthesize -> reward.to_reward, once."""
+    from voicereward import tts
+
+    voices = fingerprint["voices"]
+    digest = hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:16]
+    cache_path = cache_dir / f"{digest}.json"
+    values: dict[str, float | None] = {}
+    if cache_path.is_file():
+        values = json.loads(cache_path.read_text())["values"]
+    wanted = [f"{voice}\t{text}" for voice in voices for text, _ in phrases]
+    missing = [key for key in wanted if key not in values]
+    if missing:
+        from voicereward.audio import SAMPLE_RATE
+        from voicereward.reward import to_reward
+
+        for done, key in enumerate(missing, 1):
+            voice, text = key.split("\t", 1)
+            value = to_reward(tts.synthesize(text, voice), SAMPLE_RATE)
+            values[key] = None if value is None else float(value)
+            if done % 20 == 0 or done == len(missing):  # keep progress if interrupted
+                _write_json_atomic(cache_path, {"fingerprint": fingerprint, "values": values})
+            if on_clip is not None:
+                on_clip(done, len(missing))
+    if all(values[key] is None for key in wanted):
+        raise UserError(
+            "the voice pipeline understood none of the clips (no feedback at all); check "
+            "`voicereward reward` on a clip, or use --trainer text or oracle"
+        )
+    return FeedbackSource("voice", phrases, voices, {k: values[k] for k in wanted}, fingerprint)
+
+
+def _write_json_atomic(path: Path, payload: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_suffix(".tmp")
+    temporary.write_text(json.dumps(payload, indent=1, sort_keys=True))
+    os.replace(temporary, path)
+
+
+# --- one batch: what a worker does -----------------------------------------------------------
+
+
+@dataclass
+class BatchJob:
+    """A batch of compatible runs for one worker."""
+
+    base: DQNConfig
+    specs: list[RunSpec]
+    keys: list[str]
+    source: FeedbackSource
+    code_fingerprint: str
+
+
+class _Throttled:
+    """Sends accumulated episode counts to a queue at most every ``interval`` seconds."""
+
+    def __init__(self, sink: Any, interval: float = 1.0) -> None:
+        self.sink, self.interval = sink, interval
+        self.pending, self.last = 0, time.monotonic()
+
+    def __call__(self, episodes: int) -> None:
+        self.pending += episodes
+        if time.monotonic() - self.last >= self.interval:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.pending and self.sink is not None:
+            self.sink.put(self.pending)
+        self.pending, self.last = 0, time.monotonic()
+
+
+def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
+    """Train a batch as one ensemble; return one record per run.
+
+    :param job: the runs and what they need
+    :param progress: a queue-like object (``put(n)``) that receives finished episode counts
+    """
+    from voicereward.ensemble import train_ensemble
+
+    configs = [spec.config(job.base) for spec in job.specs]
+    trainers = [
+        None if spec.feedback == "none" else job.source.trainer(spec.seed) for spec in job.specs
+    ]
+    report = _Throttled(progress)
+    results = train_ensemble(configs, trainers, on_episodes=report)
+    report.flush()
+    return [
+        RunRecord.from_result(key, spec.trainer, result, job.code_fingerprint)
+        for key, spec, result in zip(job.keys, job.specs, results, strict=True)
+    ]
+
+
+# --- backends --------------------------------------------------------------------------------
+
+
+def _run_local(
+    jobs: list[BatchJob], workers: int, on_records: Callable, on_episodes: Callable
+) -> None:
+    """A process pool (spawned, so no thread state of the parent is forked)."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    with context.Manager() as manager, ProcessPoolExecutor(workers, mp_context=context) as pool:
+        progress = manager.Queue()
+        pending = {pool.submit(train_batch, job, progress) for job in jobs}
+        while pending:
+            done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            _drain(progress, on_episodes)
+            for future in done:
+                on_records(future.result())
+        _drain(progress, on_episodes)
+
+
+def _run_ray(
+    jobs: list[BatchJob], address: str | None, on_records: Callable, on_episodes: Callable
+) -> None:
+    """One Ray task per batch on a cluster (``address``) or a local Ray instance."""
+    try:
+        import ray
+        from ray.util.queue import Queue
+    except ImportError as exc:
+        raise UserError(
+            "the Ray backend needs Ray: pip install 'voicereward[ray]' (or use --backend local)"
+        ) from exc
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, log_to_driver=False)
+    try:
+        progress = Queue()
+        task = ray.remote(num_cpus=1)(train_batch)
+        pending = [task.remote(job, progress) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+            _drain(progress, on_episodes)
+            for ref in done:
+                on_records(ray.get(ref))
+        _drain(progress, on_episodes)
+        progress.shutdown()
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def _drain(progress: Any, on_episodes: Callable[[int], None]) -> None:
+    while True:
+        try:
+            on_episodes(progress.get_nowait())
+        except (queue.Empty, Exception) as exc:  # ray's queue raises its own Empty
+            if type(exc).__name__ == "Empty":
+                return
+            raise
+
+
+# --- the whole experiment --------------------------------------------------------------------
+
+
+@dataclass
+class ExperimentRun:
+    """What :func:`run_experiment` did: the grid's records, and how many it computed now."""
+
+    specs: list[RunSpec]
+    keys: list[str]
+    records: list[RunRecord]
+    computed: int
+    reused: int
+    seconds: float
+
+
+def grid_keys(specs: Sequence[RunSpec], base: DQNConfig, fingerprint: dict[str, Any]) -> list[str]:
+    """Each run's store key. A baseline run hears nobody: its key leaves the trainer out, so
+    grids with different trainer kinds share their baseline runs."""
+    return [
+        run_key(
+            spec.config(base),
+            {"trainer": "none"} if spec.trainer == "none" else fingerprint,
+        )
+        for spec in specs
+    ]
+
+
+def run_experiment(
+    specs: Sequence[RunSpec],
+    store: ResultStore,
+    base: DQNConfig | None = None,
+    backend: str = "local",
+    workers: int | None = None,
+    batch_size: int = 32,
+    address: str | None = None,
+    source: FeedbackSource | None = None,
+    on_progress: Callable[[int, int, int], None] | None = None,
+) -> ExperimentRun:
+    """Run the grid's missing runs and return all of its records from the store.
+
+    :param specs: the grid (:func:`plan_grid`)
+    :param store: where finished runs go, one transaction each, as they finish
+    :param base: hyperparameters shared by every run (default: Table 3)
+    :param backend: ``local`` (process pool) or ``ray``
+    :param workers: local processes (default: all cores)
+    :param batch_size: at most this many runs per ensemble
+    :param address: Ray cluster address (``ray`` backend; default: start a local instance)
+    :param source: the feedback source of the grid's trainer kind (built if not given)
+    :param on_progress: called with (runs done, runs in all, episodes done since last call)
+    """
+    if backend not in BACKENDS:
+        raise UserError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
+    base = base or DQNConfig()
+    kinds = {spec.trainer for spec in specs} - {"none"}
+    if len(kinds) > 1:
+        raise UserError("one experiment uses one trainer kind")
+    kind = next(iter(kinds), "oracle")
+    source = source or build_feedback_source(kind)
+    keys = grid_keys(specs, base, source.fingerprint)
+    stored = store.keys()
+    todo = [(s, k) for s, k in zip(specs, keys, strict=True) if k not in stored]
+    total, done = len(specs), len(specs) - len(todo)
+    started = time.perf_counter()
+    if on_progress is not None:
+        on_progress(done, total, 0)
+    lock = threading.Lock()
+
+    def on_records(records: list[RunRecord]) -> None:
+        nonlocal done
+        with lock:
+            for record in records:
+                store.add(record)
+            done += len(records)
+            if on_progress is not None:
+                on_progress(done, total, 0)
+
+    def on_episodes(episodes: int) -> None:
+        if on_progress is not None:
+            on_progress(done, total, episodes)
+
+    if todo:
+        workers = workers or os.cpu_count() or 1
+        key_of = dict(todo)
+        code = training_code_fingerprint()
+        jobs = [
+            BatchJob(base, batch, [key_of[s] for s in batch], source, code)
+            for batch in split_batches([s for s, _ in todo], batch_size, workers)
+        ]
+        if backend == "local":
+            _run_local(jobs, workers, on_records, on_episodes)
+        else:
+            _run_ray(jobs, address, on_records, on_episodes)
+    records = store.get(keys)
+    return ExperimentRun(
+        list(specs),
+        keys,
+        records,
+        computed=len(todo),
+        reused=len(specs) - len(todo),
+        seconds=time.perf_counter() - started,
+    )
