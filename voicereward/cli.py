@@ -696,3 +696,162 @@ def live_command(
     shown_host = f"[{host}]" if ":" in host else host
     click.echo(f"open http://{shown_host}:{port}/ in a browser; Ctrl+C stops and saves")
     serve(session, host, port)
+
+
+# --- experiment (voicereward.experiments) ---
+
+
+def _comma_list(choices: tuple[str, ...]):
+    """A click callback: ``"a,b"`` -> ``["a", "b"]``, each checked against ``choices``."""
+
+    def parse(_ctx, _param, value: str | None) -> list[str] | None:
+        if value is None:
+            return None
+        names = [n.strip() for n in value.split(",") if n.strip()]
+        unknown = [n for n in names if n not in choices]
+        if unknown:
+            raise click.BadParameter(f"unknown {', '.join(unknown)}; use some of {choices}")
+        return names
+
+    return parse
+
+
+@main.command("experiment")
+@click.option("--runs", default=30, show_default=True, help="Runs (seeds) per setting.")
+@click.option("--episodes", default=20_000, show_default=True, help="Episodes per run.")
+@click.option(
+    "--optimizers",
+    default=None,
+    callback=_comma_list(("sgd", "adam", "adagrad", "adadelta")),
+    help="Comma-separated optimizers [default: sgd,adam,adagrad,adadelta].",
+)
+@click.option(
+    "--feedback",
+    default=None,
+    callback=_comma_list(("none", "consec", "prdc")),
+    help="Comma-separated feedback schedules [default: none,consec,prdc; Prdc-VF only "
+    "with sgd and adam, as in the paper].",
+)
+@click.option(
+    "--trainer",
+    type=click.Choice(["voice", "text", "oracle"]),
+    default="voice",
+    show_default=True,
+    help="Who gives the feedback: voice (speech -> ASR -> sentiment, each clip computed once "
+    "and cached), text (sentiment of the phrase text), oracle (exact +/-1).",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default="experiment",
+    show_default=True,
+    help="Report folder; its runs.sqlite stores every finished run (rerun to resume).",
+)
+@click.option(
+    "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
+)
+@click.option(
+    "--backend",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="local: a process pool on this machine; ray: a Ray cluster (pip install "
+    "'voicereward[ray]').",
+)
+@click.option(
+    "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
+)
+@click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
+@click.option(
+    "--batch-size",
+    default=32,
+    show_default=True,
+    help="At most this many runs of one optimizer trained together as one batched ensemble.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the settings as JSON; no progress.")
+@friendly_errors
+def experiment_command(
+    runs: int,
+    episodes: int,
+    optimizers: list[str] | None,
+    feedback: list[str] | None,
+    trainer: str,
+    out: str,
+    report_only: bool,
+    backend: str,
+    address: str | None,
+    workers: int | None,
+    batch_size: int,
+    as_json: bool,
+) -> None:
+    """Reproduce the paper's Tables 4 and 5 and Figure 3: train the grid, write the report."""
+    import json
+    import os
+    import time
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from voicereward import experiments
+    from voicereward.dqn import DQNConfig
+    from voicereward.experiment_report import settings_json, summarise, write_report
+    from voicereward.experiment_store import ResultStore
+
+    specs = experiments.plan_grid(runs, episodes, optimizers, feedback, trainer)
+    base = DQNConfig()
+    out_dir = Path(out)
+    store = ResultStore(out_dir / "runs.sqlite")
+    started = time.perf_counter()
+    if report_only:
+        keys = experiments.grid_keys(specs, base, experiments.source_fingerprint(trainer))
+        computed = 0
+    else:
+        kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
+        clip_bar = tqdm(
+            desc="voice clips", unit="clip", disable=as_json or kind != "voice", leave=False
+        )
+
+        def on_clip(done: int, total: int) -> None:
+            clip_bar.total = total
+            clip_bar.update(done - clip_bar.n)
+
+        source = experiments.build_feedback_source(kind, on_clip=on_clip)
+        clip_bar.close()
+        bar = tqdm(total=len(specs) * episodes, unit="ep", disable=as_json, mininterval=1.0)
+
+        def on_progress(done: int, total: int, new_episodes: int) -> None:
+            if bar.n == 0 and new_episodes == 0 and done:  # runs already stored: not timed
+                bar.total = (total - done) * episodes
+            bar.update(new_episodes)
+            bar.set_postfix_str(f"runs {done}/{total}", refresh=False)
+
+        result = experiments.run_experiment(
+            specs, store, base, backend, workers, batch_size, address, source, on_progress
+        )
+        bar.close()
+        keys, computed = result.keys, result.computed
+    records = store.get(keys)
+    seconds = time.perf_counter() - started
+    context = {
+        "grid": f"{len(specs)} runs: {runs} per setting, {episodes} episodes each",
+        "trainer": trainer,
+        "runs trained by this command": f"{computed} in {seconds:.0f} s (load average "
+        f"{', '.join(f'{x:.1f}' for x in os.getloadavg())} at the end, {os.cpu_count()} cores)",
+        "hyperparameters": "Table 3 defaults of voicereward.dqn.DQNConfig",
+        "threshold": base.convergence_threshold,
+    }
+    report = write_report(records, out_dir, context, missing=len(specs) - len(records))
+    store.close()
+    if as_json:
+        click.echo(json.dumps(settings_json(summarise(records))))
+        return
+    for cell in summarise(records):
+        low, high = cell.ci95
+        paper = "-" if cell.paper_rate is None else f"{cell.paper_rate:.0%}"
+        click.echo(
+            f"{cell.optimizer:>8} {cell.feedback:>6}: {cell.converged}/{cell.runs} converged "
+            f"({cell.rate:.0%}, 95% CI {low:.0%}-{high:.0%}; paper {paper})"
+        )
+    if len(records) < len(specs):
+        click.echo(f"{len(specs) - len(records)} runs of this grid are not stored yet")
+    click.echo(f"wrote {report}")
