@@ -95,7 +95,7 @@ class LiveOptions:
     hold_seconds: float = 20.0
     max_utterance_seconds: float = 10.0
     checkpoint_seconds: float = 5.0
-    eval_seconds: float = 2.0
+    eval_seconds: float = 5.0
     start_paused: bool = False
 
 
