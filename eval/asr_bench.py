@@ -127,8 +127,6 @@ def run_engine(name: str, options: dict, clips: list[Clip], queue) -> None:
     """Child process: load the engine, transcribe every clip, report through ``queue``."""
     from voicereward.asr import load_engine
 
-    if options.get("vocabulary") == "dataset":
-        options = {**options, "vocabulary": [phrase.text for phrase in load_dataset()]}
     started = time.perf_counter()
     engine = load_engine(name, **options)
     load_seconds = time.perf_counter() - started

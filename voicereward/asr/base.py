@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +31,26 @@ OUT_OF_GRAMMAR = "out of grammar"
 
 class ASRError(UserError):
     """An ASR engine cannot be used as asked (unknown name, missing model, bad option)."""
+
+
+DATASET_VOCABULARY = "dataset"
+"""``vocabulary=`` value that stands for the 100 phrases of the feedback dataset."""
+
+
+def resolve_vocabulary(vocabulary: Sequence[str] | str | None) -> list[str]:
+    """The phrase list for a ``vocabulary`` option: a list, ``"dataset"``, or ``None``."""
+    if vocabulary is None:
+        return []
+    if isinstance(vocabulary, str):
+        if vocabulary != DATASET_VOCABULARY:
+            raise ASRError(
+                f"vocabulary must be a list of phrases, None or {DATASET_VOCABULARY!r}, "
+                f"not {vocabulary!r}"
+            )
+        from voicereward.corpora import load_dataset
+
+        return [phrase.text for phrase in load_dataset()]
+    return [phrase for phrase in vocabulary if phrase.strip()]
 
 
 @dataclass(frozen=True)

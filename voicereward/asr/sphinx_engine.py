@@ -13,7 +13,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from voicereward.asr.base import OUT_OF_GRAMMAR, ASREngine, ASRError, Recognition
+from voicereward.asr.base import (
+    OUT_OF_GRAMMAR,
+    ASREngine,
+    ASRError,
+    Recognition,
+    resolve_vocabulary,
+)
 from voicereward.asr.text import normalize_text
 from voicereward.vad import DEFAULT_DETECTOR, SpeechDetector
 
@@ -32,7 +38,7 @@ class PocketSphinxEngine(ASREngine):
     def __init__(
         self,
         *,
-        vocabulary: Sequence[str] | None = None,
+        vocabulary: Sequence[str] | str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
         max_seconds: float = 30.0,
     ) -> None:
@@ -42,7 +48,8 @@ class PocketSphinxEngine(ASREngine):
         # dither: espeak-ng's digital silence is exactly zero, which upsets the features.
         self._decoder = Decoder(samprate=16000, loglevel="FATAL", dither=True)
         self._lock = threading.Lock()  # a decoder holds one utterance at a time
-        self._phrases = sorted({normalize_text(phrase) for phrase in vocabulary or ()} - {""})
+        phrases = {normalize_text(phrase) for phrase in resolve_vocabulary(vocabulary)}
+        self._phrases = sorted(phrases - {""})
         self.name = "pocketsphinx:grammar" if self._phrases else "pocketsphinx"
         if self._phrases:
             unknown = sorted(

@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from voicereward.asr.base import OUT_OF_GRAMMAR, ASREngine, ASRError, Recognition
+from voicereward.asr.base import (
+    OUT_OF_GRAMMAR,
+    ASREngine,
+    ASRError,
+    Recognition,
+    resolve_vocabulary,
+)
 from voicereward.asr.text import normalize_text
 from voicereward.audio import SAMPLE_RATE
 from voicereward.vad import DEFAULT_DETECTOR, SpeechDetector
@@ -48,7 +54,7 @@ class VoskEngine(ASREngine):
         model: str | None = None,
         *,
         lang: str = "en-us",
-        vocabulary: Sequence[str] | None = None,
+        vocabulary: Sequence[str] | str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
         max_seconds: float = 30.0,
     ) -> None:
@@ -59,7 +65,7 @@ class VoskEngine(ASREngine):
         self._vosk = vosk
         self._model = _load_model(vosk, model, lang)
         self.name = f"vosk:{Path(model).name if model else lang}"
-        phrases = [normalize_text(phrase) for phrase in vocabulary or ()]
+        phrases = [normalize_text(phrase) for phrase in resolve_vocabulary(vocabulary)]
         words = {word for phrase in phrases for word in phrase.split()}
         missing = sorted(word for word in words if self._model.vosk_model_find_word(word) < 0)
         if missing:

@@ -17,7 +17,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from voicereward.asr.base import ASREngine, ASRError, Recognition
+from voicereward.asr.base import (
+    DATASET_VOCABULARY,
+    ASREngine,
+    ASRError,
+    Recognition,
+    resolve_vocabulary,
+)
 from voicereward.asr.models import resolve_whisper_model
 from voicereward.asr.text import normalize_text
 from voicereward.audio import pad_silence
@@ -37,7 +43,8 @@ class WhisperEngine(ASREngine):
     :param beam_size: beam width; 1 is greedy decoding.
     :param compute_type: CTranslate2 weight type (``int8``, ``float32``...).
     :param cpu_threads: threads per decoding; 0 lets CTranslate2 choose.
-    :param vocabulary: expected phrases (for ``hint`` and ``prefer_vocabulary``).
+    :param vocabulary: expected phrases (for ``hint`` and ``prefer_vocabulary``): a list,
+        ``"dataset"`` (the 100 feedback phrases) or ``None``.
     :param hint: give ``vocabulary`` to the decoder as previous text (a hint, not a grammar:
         Whisper may still output anything).
     :param prefer_vocabulary: log-probability margin (per token) within which a beam
@@ -57,16 +64,16 @@ class WhisperEngine(ASREngine):
         self,
         model: str = "base",
         *,
-        window_seconds: float = 30.0,
-        beam_size: int = 5,
+        window_seconds: float = 20.0,
+        beam_size: int = 10,
         compute_type: str = "int8",
         cpu_threads: int = 0,
-        vocabulary: Sequence[str] | None = None,
+        vocabulary: Sequence[str] | str | None = DATASET_VOCABULARY,
         hint: bool = True,
-        prefer_vocabulary: float | None = None,
+        prefer_vocabulary: float | None = 1.0,
         language: str = "en",
         max_new_tokens: int = 32,
-        pad_seconds: float = 0.0,
+        pad_seconds: float = 0.3,
         enhance: str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
         max_seconds: float = 30.0,
@@ -103,9 +110,10 @@ class WhisperEngine(ASREngine):
             self._model.hf_tokenizer, multilingual, task="transcribe", language=self._language
         )
         self._suppress_tokens = list(get_suppressed_tokens(self._tokenizer, [-1]))
-        self.hint_tokens = self._hint_tokens(vocabulary) if hint else []
+        phrases = resolve_vocabulary(vocabulary)
+        self.hint_tokens = self._hint_tokens(phrases) if hint else []
         self.prefer_vocabulary = prefer_vocabulary
-        self._vocabulary = {normalize_text(phrase) for phrase in vocabulary or ()}
+        self._vocabulary = {normalize_text(phrase) for phrase in phrases}
 
     def _hint_tokens(self, vocabulary: Sequence[str] | None) -> list[int]:
         """The vocabulary as previous-text tokens, the last ones kept if too long."""

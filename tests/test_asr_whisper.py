@@ -1,0 +1,106 @@
+"""Whisper engine (the default): English phrases, no-speech handling, caching, threads."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from voicereward.asr import NO_SPEECH, ASRError, Transcript, load_engine, transcribe
+from voicereward.asr.text import normalize_text
+from voicereward.asr.whisper_engine import WhisperEngine
+from voicereward.audio import SAMPLE_RATE, pad_silence, save_audio
+from voicereward.tts import synthesize
+
+PHRASES = ["Well done", "Try again", "That is not how you do it"]
+
+
+@pytest.fixture(scope="module")
+def engine():
+    return load_engine("whisper")
+
+
+@pytest.mark.parametrize("phrase", PHRASES)
+def test_english_phrases_are_transcribed(engine, phrase):
+    transcript = engine.transcribe(synthesize(phrase, "en-us"), SAMPLE_RATE)
+    assert normalize_text(transcript.text) == normalize_text(phrase)
+    assert transcript.reason is None
+    assert 0.0 < transcript.confidence <= 1.0
+    assert transcript.engine.startswith("whisper:")
+    assert transcript.seconds > 0
+
+
+def test_speech_outside_the_dataset_is_transcribed_freely(engine):
+    transcript = engine.transcribe(synthesize("Turn on the light", "en-gb"), SAMPLE_RATE)
+    assert normalize_text(transcript.text) == "turn on the light"
+
+
+def _tone() -> np.ndarray:
+    t = np.arange(SAMPLE_RATE) / SAMPLE_RATE
+    return (0.5 * np.sin(2 * np.pi * 440 * t)).astype(np.float32)
+
+
+@pytest.mark.parametrize(
+    "audio",
+    [
+        np.zeros(2 * SAMPLE_RATE, dtype=np.float32),
+        _tone(),
+        (0.05 * np.random.default_rng(1).standard_normal(SAMPLE_RATE)).astype(np.float32),
+    ],
+    ids=["silence", "tone", "noise"],
+)
+def test_non_speech_gives_no_text(engine, audio):
+    transcript = engine.transcribe(audio, SAMPLE_RATE)
+    assert transcript == Transcript("", None, engine.name, transcript.seconds, NO_SPEECH)
+
+
+def test_files_and_the_module_level_function(tmp_path):
+    path = tmp_path / "clip.wav"
+    save_audio(path, synthesize("Try again", "en-gb"))
+    assert normalize_text(transcribe(path).text) == "try again"
+    assert normalize_text(transcribe(path.read_bytes()).text) == "try again"
+
+
+def test_engines_are_cached_per_name_and_options(engine):
+    assert load_engine("whisper") is engine
+    assert load_engine("whisper", beam_size=2) is not engine
+    assert load_engine("whisper", beam_size=2) is load_engine("whisper", beam_size=2)
+
+
+def test_batch_keeps_order(engine):
+    clips = [synthesize(phrase, "en-us+f3") for phrase in PHRASES]
+    texts = [normalize_text(t.text) for t in engine.transcribe_batch(clips, SAMPLE_RATE)]
+    assert texts == [normalize_text(phrase) for phrase in PHRASES]
+
+
+def test_threads_get_the_same_answers_as_serial_calls(engine):
+    clips = [synthesize(phrase, voice) for phrase in PHRASES for voice in ("en-us", "en-gb")]
+    serial = [engine.transcribe(clip, SAMPLE_RATE).text for clip in clips]
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        threaded = list(pool.map(lambda clip: engine.transcribe(clip, SAMPLE_RATE).text, clips))
+    assert threaded == serial
+
+
+def test_clips_longer_than_the_window_use_the_full_decoder():
+    engine = load_engine("whisper", model="tiny.en", window_seconds=5, vocabulary=None)
+    clip = pad_silence(synthesize("Try again"), 1.0, 5.0)  # about 6.6 s > the 5 s window
+    assert normalize_text(engine.transcribe(clip, SAMPLE_RATE).text) == "try again"
+
+
+def test_bad_options_are_user_errors():
+    with pytest.raises(ASRError, match="unknown ASR engine"):
+        load_engine("siri")
+    with pytest.raises(ASRError, match="window_seconds"):
+        load_engine("whisper", window_seconds=45)
+    with pytest.raises(ASRError, match="not found"):
+        load_engine("whisper", model="./no/such/model")
+
+
+def test_vocabulary_preference_picks_a_close_phrase_only():
+    chooser = WhisperEngine.__new__(WhisperEngine)
+    chooser.prefer_vocabulary = 1.0
+    chooser._vocabulary = {"fine", "well done"}
+    assert chooser._choose([("I'm", -0.9), ("Fine.", -1.5)]) == ("Fine.", -1.5)
+    assert chooser._choose([("I'm", -0.2), ("Fine.", -1.5)]) == ("I'm", -0.2)  # too far
+    assert chooser._choose([("Well done!", -0.5), ("Fine.", -0.1)]) == ("Well done!", -0.5)
+    chooser.prefer_vocabulary = None
+    assert chooser._choose([("I'm", -0.9), ("Fine.", -1.0)]) == ("I'm", -0.9)
