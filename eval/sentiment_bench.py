@@ -16,8 +16,10 @@ Rows:
 - ablations: heads refitted here (same seed, same fitting as ``voicereward sentiment train``)
   on the all-signal training set restricted to some signals, to measure what each signal adds;
   ``... no negation features`` fits on the plain embedding only (the feature part
-  ``n * e(rest), n`` set to zero). The shipped head's signals are
-  :data:`voicereward.sentiment_train.DEFAULT_SIGNALS`.
+  ``n * e(rest), n`` set to zero), ``... split negated weights`` gives negated texts their own
+  weights (:func:`feature_variant`). The shipped head's signals are
+  :data:`voicereward.sentiment_train.DEFAULT_SIGNALS`; its row ``default (shipped signals)``
+  should match ``minilm (shipped)`` when the committed head is up to date.
 
 Latency: ``score()`` per text (one call per held-out text), p50/p95, and ``score_batch`` of the
 whole held-out list per text, for each backend. Report the load average beside the figures.
@@ -47,17 +49,35 @@ import torch  # noqa: E402
 from voicereward import sentiment_train as st  # noqa: E402
 from voicereward.sentiment import SentenceEncoder, load_sentiment, negation_features  # noqa: E402
 
-ABLATIONS: list[tuple[str, tuple[str, ...], bool]] = [
-    ("lexicon only", ("lexicon",), True),
-    ("lexicon + neutral", ("lexicon", "neutral"), True),
-    ("default - frames", ("lexicon", "negation", "neutral"), True),
-    ("default - negation", ("lexicon", "frames", "neutral"), True),
-    ("default - neutral", ("lexicon", "frames", "negation"), True),
-    ("default (shipped signals)", st.DEFAULT_SIGNALS, True),
-    ("default + multiword", st.SIGNALS, True),
-    ("default, no negation features", st.DEFAULT_SIGNALS, False),
-    ("lexicon only, no negation features", ("lexicon",), False),
+ABLATIONS: list[tuple[str, tuple[str, ...], str]] = [
+    ("lexicon only", ("lexicon",), "negation"),
+    ("lexicon + neutral", ("lexicon", "neutral"), "negation"),
+    ("default - frames", ("lexicon", "negation", "neutral"), "negation"),
+    ("default - negation", ("lexicon", "frames", "neutral"), "negation"),
+    ("default - neutral", ("lexicon", "frames", "negation"), "negation"),
+    ("default (shipped signals)", st.DEFAULT_SIGNALS, "negation"),
+    ("default + multiword", (*st.DEFAULT_SIGNALS, "multiword"), "negation"),
+    ("default + exhortation", (*st.DEFAULT_SIGNALS, "exhortation"), "negation"),
+    ("all signals", st.SIGNALS, "negation"),
+    ("default, no negation features", st.DEFAULT_SIGNALS, "plain"),
+    ("default, split negated weights", st.DEFAULT_SIGNALS, "split"),
 ]
+
+
+def feature_variant(features, width: int, variant: str):
+    """The head's input for an ablation variant of the shipped ``[e, n * e(rest), n]``.
+
+    ``plain``: the embedding only (the negation part zeroed); ``split``: negated and other
+    texts get separate weights on their own embedding, ``[(1 - n) e, n e, n e(rest), n]``.
+    """
+    if variant == "negation":
+        return features
+    if variant == "plain":
+        plain = features.clone()
+        plain[:, width:] = 0
+        return plain
+    embedding, negated = features[:, :width], features[:, -1:]
+    return torch.cat([(1 - negated) * embedding, negated * embedding, features[:, width:]], 1)
 
 
 def evaluate(scores: dict[str, float], dataset, heldout) -> dict:
@@ -74,15 +94,14 @@ def evaluate(scores: dict[str, float], dataset, heldout) -> dict:
 
 
 def training_features(encoder: SentenceEncoder, texts: list[str], cache: str | None):
-    """Features of the training texts, from ``cache`` when it holds exactly these texts."""
-    if cache and os.path.exists(cache):
-        saved = torch.load(cache)
-        if saved["texts"] == texts:
-            return saved["features"]
-    features = negation_features(encoder.embed, texts)
-    if cache:
-        torch.save({"texts": texts, "features": features}, cache)
-    return features
+    """Features of ``texts``; with ``cache``, rows already computed for a text are reused."""
+    saved = torch.load(cache) if cache and os.path.exists(cache) else {}
+    missing = [t for t in texts if t not in saved]
+    if missing:
+        saved.update(zip(missing, negation_features(encoder.embed, missing), strict=True))
+        if cache:
+            torch.save(saved, cache)
+    return torch.stack([saved[t] for t in texts])
 
 
 def ablations(dataset, heldout, cache: str | None, seed: int) -> list[dict]:
@@ -97,13 +116,10 @@ def ablations(dataset, heldout, cache: str | None, seed: int) -> list[dict]:
     eval_features = negation_features(encoder.embed, evaluation)
     width = encoder.dimension
     rows = []
-    for name, signals, negation in ABLATIONS:
+    for name, signals, variant in ABLATIONS:
         rows_of = [i for i, e in enumerate(training.examples) if e.signal in signals]
-        train_x, test_x = features[rows_of], eval_features
-        if not negation:
-            train_x, test_x = train_x.clone(), test_x.clone()
-            train_x[:, width:] = 0
-            test_x[:, width:] = 0
+        train_x = feature_variant(features[rows_of], width, variant)
+        test_x = feature_variant(eval_features, width, variant)
         labels = [training.examples[i].label for i in rows_of]
         weight, bias = st.fit_head(train_x, labels, seed=seed)
         scores = dict(zip(evaluation, st.head_predict(weight, bias, test_x), strict=True))
@@ -160,7 +176,7 @@ def main() -> None:
         rows += ablations(dataset, heldout, args.cache, args.seed)
     categories = sorted({t.category for t in heldout})
     print_table(rows, categories)
-    for row in rows[:1]:
+    for row in [r for r in rows if r["name"] in ("minilm (shipped)", "default (shipped signals)")]:
         print(f"\n{row['name']} wrong on the dataset: {row['dataset_wrong']}")
         print(f"{row['name']} wrong on held-out: {row['heldout_wrong']}")
 

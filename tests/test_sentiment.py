@@ -267,9 +267,40 @@ def test_training_set_has_every_signal_and_a_neutral_class(training_set):
 
 
 def test_negation_templates_flip_the_word_label(training_set):
-    labels = {e.text: e.label for e in training_set.examples}
-    assert labels["not excellent"] == -1 and labels["not appalling"] == 1
-    assert labels["that was excellent"] == 1
+    polarity = {
+        a.word: a.polarity
+        for a in sentiment_train.evaluative_adjectives(corpora.load_afinn(), corpora.load_huliu())
+    }
+    negated = [e for e in training_set.examples if e.text.startswith("not ")]
+    flipped = [e for e in negated if e.text[4:] in polarity]
+    assert len(flipped) > 100 and {e.label for e in flipped} == {-1, 1}
+    assert all(e.label == -polarity[e.text[4:]] for e in flipped)
+    framed = [e for e in training_set.examples if e.text.startswith("that was ")]
+    assert all(e.label == polarity[e.text[9:]] for e in framed if e.text[9:] in polarity)
+
+
+def test_negation_signal_is_balanced_between_labels(training_set):
+    counts = training_set.counts()["negation"]
+    assert counts["1"] == counts["-1"] and training_set.balanced_away > 0
+
+
+def test_balance_signal_keeps_order_and_other_signals():
+    examples = [sentiment_train.Example(f"n{i}", 1, "negation") for i in range(5)]
+    examples += [sentiment_train.Example("m0", -1, "negation")]
+    examples += [sentiment_train.Example(f"w{i}", 1, "lexicon") for i in range(3)]
+    examples += [sentiment_train.Example("m1", -1, "negation")]
+    kept, dropped = sentiment_train.balance_signal(examples, "negation", seed=0)
+    assert dropped == 3 and [e for e in kept if e.signal == "lexicon"] == examples[6:9]
+    assert sorted(e.label for e in kept if e.signal == "negation") == [-1, -1, 1, 1]
+    assert kept == [e for e in examples if e in kept]  # original order
+    assert sentiment_train.balance_signal(examples, "negation", seed=0)[0] == kept
+
+
+def test_exhortation_uses_positive_adjectives_only(training_set):
+    exhortations = [e for e in training_set.examples if e.signal == "exhortation"]
+    assert exhortations and all(e.label == -1 for e in exhortations)
+    assert "be more accurate" in {e.text for e in exhortations}
+    assert "be more stupid" not in {e.text for e in exhortations}
 
 
 def test_neutral_slots_skip_lexicon_words():

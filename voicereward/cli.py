@@ -251,7 +251,7 @@ def sentiment() -> None:
     "--signals",
     default=None,
     help="Comma-separated training signals out of lexicon, multiword, frames, negation, "
-    "neutral (default: the shipped head's: lexicon, frames, negation, neutral).",
+    "exhortation, neutral (default: the shipped head's: lexicon, frames, negation, neutral).",
 )
 @friendly_errors
 def sentiment_train_command(out: str | None, seed: int, signals: str | None) -> None:

@@ -9,13 +9,18 @@ sentence embedding (see :mod:`voicereward.sentiment`). Its training texts come f
 - ``multiword``: the lexicons' multi-word entries: AFINN's phrases ("not working"), Hu & Liu's
   hyphenated words with the hyphen read as a space ("top-notch"), VADER's idioms and special
   cases ("on the ball"); a zero value is labelled neutral;
-- ``frames``, ``negation``, ``neutral``: the templates of ``corpora/sentiment_templates.csv``
-  (each row gives its justification) filled with evaluative adjectives from the lexicons
-  (``{adj}``: words passing the manner rule of :mod:`voicereward.corpora`, i.e. whose -ly adverb
-  ``{adv}`` is a Hu & Liu entry of the same polarity, and with Zipf frequency >=
-  ``MIN_ADJECTIVE_ZIPF``) or with the project's neutral slot lists of
-  ``corpora/sentiment_slots.csv`` (objects, places, actions, colours, numbers). A neutral slot
-  value containing any lexicon word is skipped, so neutral texts carry no lexicon polarity.
+- ``frames``, ``negation``, ``exhortation``, ``neutral``: the templates of
+  ``corpora/sentiment_templates.csv`` (each row gives its justification) filled with evaluative
+  adjectives from the lexicons (``{adj}``, or ``{posadj}`` for the positive ones only: words
+  passing the manner rule of :mod:`voicereward.corpora`, i.e. whose -ly adverb ``{adv}`` is a
+  Hu & Liu entry of the same polarity, with Zipf frequency >= ``MIN_ADJECTIVE_ZIPF``) or with
+  the project's neutral slot lists of ``corpora/sentiment_slots.csv`` (objects, places,
+  actions, colours, numbers). A neutral slot value containing any lexicon word is skipped, so
+  neutral texts carry no lexicon polarity. ``negation`` is balanced between its two labels
+  (:func:`balance_signal`).
+
+The shipped head uses :data:`DEFAULT_SIGNALS`; ``multiword`` and ``exhortation`` are kept as
+options because they were measured not to help on the held-out list (eval/sentiment_bench.py).
 
 Exclusion (the evaluation must not be trained on): a text is dropped when, after
 :func:`voicereward.corpora.normalize`, it equals a phrase of the 100-phrase dataset or of the
@@ -57,9 +62,9 @@ TEMPLATES_PATH = corpora.CORPORA_DIR / "sentiment_templates.csv"
 SLOTS_PATH = corpora.CORPORA_DIR / "sentiment_slots.csv"
 HELDOUT_PATH = corpora.CORPORA_DIR / "heldout_feedback.csv"
 
-SIGNALS = ("lexicon", "multiword", "frames", "negation", "neutral")
-# The shipped head's signals: "multiword" is left out because it did not help on the held-out
-# list (see eval/sentiment_bench.py and the head's metadata).
+SIGNALS = ("lexicon", "multiword", "frames", "negation", "exhortation", "neutral")
+# The shipped head's signals: "multiword" and "exhortation" are left out because they did not
+# help on the held-out list (see eval/sentiment_bench.py).
 DEFAULT_SIGNALS = ("lexicon", "frames", "negation", "neutral")
 # Neutral templates multiply out to thousands of near-identical instructions; a seeded sample
 # per template keeps training fast (measured: 300, 1000 or 3000 per template gave the same
@@ -100,6 +105,7 @@ class TrainingSet:
     excluded: int = 0  # dropped because they touch an evaluation phrase
     duplicates: int = 0
     conflicts: int = 0  # duplicates with another label
+    balanced_away: int = 0  # negation examples dropped to balance its labels
     skipped_slots: list[str] = field(default_factory=list)
 
     def counts(self) -> dict[str, dict[str, int]]:
@@ -286,6 +292,21 @@ def template_examples(
     for template in templates:
         if template.signal not in wanted:
             continue
+        if "{posadj}" in template.pattern:
+            if template.label not in ("-1", "0", "1"):
+                raise corpora.LexiconError(
+                    f"template {template.pattern!r}: a {{posadj}} slot needs a fixed label"
+                )
+            examples += [
+                Example(
+                    template.pattern.replace("{posadj}", a.word),
+                    int(template.label),
+                    template.signal,
+                )
+                for a in adjectives
+                if a.polarity > 0
+            ]
+            continue
         if "{adj}" in template.pattern or "{adv}" in template.pattern:
             if template.label not in ("word", "flip"):
                 raise corpora.LexiconError(
@@ -356,7 +377,7 @@ def build_training_set(
         candidates += lexicon_examples(afinn, huliu)
     if "multiword" in chosen:
         candidates += multiword_examples(afinn, huliu, vader_phrases())
-    template_signals = [s for s in chosen if s in ("frames", "negation", "neutral")]
+    template_signals = [s for s in chosen if s not in ("lexicon", "multiword")]
     if template_signals:
         adjectives = evaluative_adjectives(afinn, huliu)
         candidates += template_examples(
@@ -376,7 +397,34 @@ def build_training_set(
             continue
         seen[key] = example.label
         result.examples.append(example)
+    result.examples, result.balanced_away = balance_signal(result.examples, "negation", seed)
     return result
+
+
+def balance_signal(
+    examples: list[Example], signal: str, seed: int = DEFAULT_SEED
+) -> tuple[list[Example], int]:
+    """Subsample ``signal``'s larger label class to the size of its smaller one (seeded).
+
+    Why for ``negation``: the lexicons hold more negative than positive adjectives, so most
+    negated adjectives are labelled positive ("not awful"); unbalanced, the head learns that a
+    negation cue itself means praise (measured: "no no no" scored +0.9). Returns the kept
+    examples, in their original order, and how many were dropped.
+    """
+    by_label: dict[int, list[Example]] = {}
+    for example in examples:
+        if example.signal == signal:
+            by_label.setdefault(example.label, []).append(example)
+    if len(by_label) < 2:
+        return examples, 0
+    smallest = min(len(group) for group in by_label.values())
+    rng = random.Random(f"{seed}:balance:{signal}")
+    dropped: set[int] = set()
+    for group in by_label.values():
+        if len(group) > smallest:
+            kept = {id(e) for e in rng.sample(group, smallest)}
+            dropped |= {id(e) for e in group if id(e) not in kept}
+    return [e for e in examples if id(e) not in dropped], len(dropped)
 
 
 # --- fitting -----------------------------------------------------------------------------
@@ -570,6 +618,7 @@ def train(
         "excluded_as_evaluation": training.excluded,
         "duplicates": training.duplicates,
         "label_conflicts": training.conflicts,
+        "negation_balanced_away": training.balanced_away,
         "skipped_neutral_slots": training.skipped_slots,
         "max_per_template": MAX_PER_TEMPLATE,
         "sources": _sources(),
