@@ -1,0 +1,94 @@
+"""Benchmark: runs per minute, one seed at a time (dqn.train) vs batched (train_ensemble).
+
+Both train the same kind of run (Table 3 defaults, Adam, baseline schedule, the default
+rendered images) for ``--episodes`` episodes, in this one process on one torch thread:
+
+1. sequential: ``--sequential-runs`` runs of :func:`voicereward.dqn.train`, one after another;
+2. batched: ``--batch`` runs at once with :func:`voicereward.ensemble.train_ensemble`.
+
+It reports runs per minute and transitions (steps) per second of each, the speed-up, and the
+projected wall time of the full grid (300 runs x 20,000 episodes) for each way, from the
+measured time per step and the measured steps per episode (a conservative projection: early
+episodes are the longest, before the policy balances the table in one step). It prints the
+load average before and after, since other processes share the cores.
+
+Run: ``python eval/experiment_bench.py [--episodes 1000] [--batch 32] [--out bench.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+from voicereward.dqn import DQNConfig, train
+from voicereward.ensemble import train_ensemble
+from voicereward.env import load_images
+
+GRID_RUNS = 300
+GRID_EPISODES = 20_000
+
+
+def load_average() -> list[float]:
+    """The 1, 5 and 15 minute load averages."""
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def bench_sequential(runs: int, episodes: int, images) -> dict:
+    """``runs`` runs of dqn.train, one after the other."""
+    steps, started = 0, time.perf_counter()
+    for seed in range(runs):
+        steps += train(DQNConfig(episodes=episodes, seed=seed), images=images).steps
+    return _rates(runs, episodes, steps, time.perf_counter() - started)
+
+
+def bench_batched(runs: int, episodes: int, images) -> dict:
+    """``runs`` runs at once in one ensemble."""
+    configs = [DQNConfig(episodes=episodes, seed=seed) for seed in range(runs)]
+    started = time.perf_counter()
+    results = train_ensemble(configs, images=images)
+    return _rates(runs, episodes, sum(r.steps for r in results), time.perf_counter() - started)
+
+
+def _rates(runs: int, episodes: int, steps: int, seconds: float) -> dict:
+    steps_per_episode = steps / (runs * episodes)
+    projected = GRID_RUNS * GRID_EPISODES * steps_per_episode / (steps / seconds)
+    return {
+        "runs": runs,
+        "episodes": episodes,
+        "seconds": round(seconds, 1),
+        "runs_per_minute": round(60 * runs / seconds, 2),
+        "steps": steps,
+        "steps_per_second": round(steps / seconds, 1),
+        "steps_per_episode": round(steps_per_episode, 3),
+        "projected_full_grid_minutes_one_process": round(projected / 60, 1),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--episodes", type=int, default=1000, help="episodes per run")
+    parser.add_argument("--sequential-runs", type=int, default=2, help="runs of dqn.train")
+    parser.add_argument("--batch", type=int, default=32, help="runs in the batched ensemble")
+    parser.add_argument("--out", default=None, help="also write the JSON report here")
+    args = parser.parse_args()
+
+    images = load_images(DQNConfig().task.images)
+    report = {"cpu_count": os.cpu_count(), "load_average_before": load_average()}
+    report["sequential"] = bench_sequential(args.sequential_runs, args.episodes, images)
+    report["load_average_between"] = load_average()
+    report["batched"] = bench_batched(args.batch, args.episodes, images)
+    report["load_average_after"] = load_average()
+    report["speedup_runs_per_minute"] = round(
+        report["batched"]["runs_per_minute"] / report["sequential"]["runs_per_minute"], 2
+    )
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.out:
+        with open(args.out, "w") as handle:
+            handle.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,305 @@
+"""The experiment grid: planning, run keys, the store, resume after kill -9, report, CLI, Ray."""
+
+import json
+import math
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from voicereward.cli import main
+from voicereward.dqn import DQNConfig, train
+from voicereward.env import ImageConfig, TableTaskConfig, load_images
+from voicereward.errors import UserError
+from voicereward.experiment_report import (
+    claim_verdict,
+    compare_consec,
+    consec_vs_baseline,
+    paper_converged,
+    summarise,
+    wilson_interval,
+    write_report,
+)
+from voicereward.experiment_store import ResultStore, RunRecord
+from voicereward.experiments import (
+    build_feedback_source,
+    grid_keys,
+    plan_grid,
+    run_experiment,
+    run_key,
+    split_batches,
+)
+
+TINY = DQNConfig(task=TableTaskConfig(images=ImageConfig(train_per_class=6, test_per_class=4)))
+ORACLE = build_feedback_source("oracle")
+
+
+def record(optimizer="adam", feedback="none", seed=0, converged=True, key=None) -> RunRecord:
+    """A stored run as a test fixture (not trained)."""
+    return RunRecord(
+        key=key or f"{optimizer}-{feedback}-{seed}",
+        optimizer=optimizer,
+        feedback=feedback,
+        trainer="oracle",
+        seed=seed,
+        episodes=4,
+        converged=converged,
+        summary={"per_state_accuracy": {"keep": 1.0}, "feedback_given": 0, "steps": 9},
+        episode_losses=np.array([0.5, 0.4, np.nan, 0.1], dtype=np.float32),
+        code_fingerprint="abc",
+    )
+
+
+# --- the grid ---------------------------------------------------------------------------------
+
+
+def test_the_default_grid_is_the_papers_300_runs():
+    specs = plan_grid()
+    assert len(specs) == 300
+    settings = {s.setting for s in specs}
+    assert ("adagrad", "prdc") not in settings and ("adadelta", "prdc") not in settings
+    assert len(settings) == 10
+    assert {s.seed for s in specs} == set(range(30))
+    assert {s.trainer for s in specs if s.feedback == "none"} == {"none"}
+
+
+def test_the_grid_can_be_narrowed_and_bad_names_are_user_errors():
+    specs = plan_grid(3, 100, ["adagrad"], ["consec", "prdc"], "text")
+    assert [(s.optimizer, s.feedback, s.seed, s.trainer) for s in specs] == [
+        ("adagrad", "consec", i, "text") for i in range(3)
+    ]
+    with pytest.raises(UserError, match="unknown optimizer"):
+        plan_grid(optimizers=["rmsprop"])
+    with pytest.raises(UserError, match="no setting"):
+        plan_grid(optimizers=["adagrad"], feedbacks=["prdc"])
+
+
+def test_run_keys_change_with_any_part_of_the_configuration():
+    base = DQNConfig()
+    key = run_key(base, {"trainer": "oracle"})
+    assert key == run_key(DQNConfig(), {"trainer": "oracle"})
+    others = [
+        run_key(DQNConfig(seed=1), {"trainer": "oracle"}),
+        run_key(DQNConfig(episodes=2000), {"trainer": "oracle"}),
+        run_key(DQNConfig(task=TINY.task), {"trainer": "oracle"}),
+        run_key(base, {"trainer": "voice", "pipeline_code": "x"}),
+    ]
+    assert len({key, *others}) == 5
+
+
+def test_baseline_runs_are_shared_between_trainer_kinds():
+    voice = plan_grid(1, 10, ["sgd"], ["none", "consec"], "voice")
+    text = plan_grid(1, 10, ["sgd"], ["none", "consec"], "text")
+    voice_keys = grid_keys(voice, TINY, {"trainer": "voice"})
+    text_keys = grid_keys(text, TINY, {"trainer": "text"})
+    assert voice_keys[0] == text_keys[0] and voice_keys[1] != text_keys[1]
+
+
+def test_batches_hold_one_optimizer_and_keep_every_worker_busy():
+    specs = plan_grid(5, 10, ["sgd", "adam"], ["none", "consec"])
+    batches = split_batches(specs, batch_size=4, workers=2)
+    assert sorted(map(repr, (s for b in batches for s in b))) == sorted(map(repr, specs))
+    assert all(len({s.optimizer for s in b}) == 1 and len(b) <= 4 for b in batches)
+    assert len(split_batches(plan_grid(2, 10, ["sgd"], ["none"]), 32, workers=2)) == 2
+
+
+# --- the store --------------------------------------------------------------------------------
+
+
+def test_the_store_keeps_runs_across_connections_and_never_overwrites(tmp_path):
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        assert store.add(record(key="a", converged=True))
+        assert not store.add(record(key="a", converged=False))  # same key: kept as it was
+        store.add(record(key="b", seed=1))
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        assert store.keys() == {"a", "b"}
+        (a,) = store.get(["a", "missing"])
+        assert a.converged and a.seed == 0
+        np.testing.assert_array_equal(a.episode_losses, record().episode_losses)
+        assert [r.key for r in store.get(["b", "a"])] == ["b", "a"]
+
+
+def test_experiment_results_are_the_runs_of_dqn_train_and_are_reused(tmp_path):
+    specs = plan_grid(2, 12, ["sgd"], ["none", "consec"], "oracle")
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        first = run_experiment(specs, store, TINY, workers=1, source=ORACLE)
+        assert (first.computed, first.reused) == (4, 0)
+        again = run_experiment(specs, store, TINY, workers=1, source=ORACLE)
+        assert (again.computed, again.reused) == (0, 4)
+        # Another configuration (13 episodes) finds none of them: results are never mixed.
+        longer = plan_grid(2, 13, ["sgd"], ["none", "consec"], "oracle")
+        assert store.get(grid_keys(longer, TINY, ORACLE.fingerprint)) == []
+    images = load_images(TINY.task.images)
+    for spec, stored in zip(specs, first.records, strict=True):
+        alone = train(spec.config(TINY), ORACLE.trainer(spec.seed), images=images)
+        assert stored.summary["steps"] == alone.steps
+        assert stored.converged == alone.converged
+
+
+_GRID_SCRIPT = """
+import sys
+from voicereward.dqn import DQNConfig
+from voicereward.env import ImageConfig, TableTaskConfig
+from voicereward.experiment_store import ResultStore
+from voicereward.experiments import build_feedback_source, plan_grid, run_experiment
+
+if __name__ == "__main__":  # the local backend spawns its workers
+    images = ImageConfig(train_per_class=6, test_per_class=4)
+    specs = plan_grid(4, int(sys.argv[2]), ["sgd"], ["none", "consec"], "oracle")
+    base = DQNConfig(task=TableTaskConfig(images=images))
+    run = run_experiment(specs, ResultStore(sys.argv[1]), base, workers=1, batch_size=1,
+                         source=build_feedback_source("oracle"))
+    print(run.computed, run.reused)
+"""
+
+
+def test_a_grid_killed_with_sigkill_resumes_without_recomputing_or_losing_runs(tmp_path):
+    db = tmp_path / "runs.sqlite"
+    script = tmp_path / "grid.py"
+    script.write_text(textwrap.dedent(_GRID_SCRIPT))
+    episodes = "40"
+    process = subprocess.Popen(
+        [sys.executable, str(script), str(db), episodes], start_new_session=True
+    )
+    stored_before = 0
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.3)
+        if db.exists():
+            with sqlite3.connect(db) as connection:
+                stored_before = connection.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+            if stored_before >= 2:
+                break
+    os.killpg(process.pid, signal.SIGKILL)  # the grid and its pool workers, mid-grid
+    process.wait()
+    assert 2 <= stored_before < 8, "the kill should land mid-grid"
+    with ResultStore(db) as store:
+        survivors = {r.key: r.finished_at for r in store.get(sorted(store.keys()))}
+    assert len(survivors) >= stored_before
+
+    finished = subprocess.run(
+        [sys.executable, str(script), str(db), episodes],
+        capture_output=True,
+        text=True,
+        timeout=400,
+        check=True,
+    )
+    computed, reused = map(int, finished.stdout.split())
+    assert reused == len(survivors) and computed + reused == 8
+    with ResultStore(db) as store:
+        after = {r.key: r.finished_at for r in store.get(sorted(store.keys()))}
+    assert len(after) == 8
+    assert all(after[key] == at for key, at in survivors.items())  # not recomputed
+
+
+# --- the report -------------------------------------------------------------------------------
+
+
+def test_statistics_match_known_values():
+    # Wilson by its formula; Fisher one-sided by the hypergeometric tail, computed here.
+    z, n, rate = 1.959964, 30, 24 / 30
+    centre = (rate + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(rate * (1 - rate) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    assert wilson_interval(24, 30) == pytest.approx((centre - half, centre + half), abs=1e-6)
+    assert paper_converged(96) == 29 and paper_converged(86) == 26 and paper_converged(43) == 13
+    tail = (math.comb(51, 29) * math.comb(9, 1) + math.comb(51, 30)) / math.comb(60, 30)
+    p = consec_vs_baseline((29, 30), (22, 30))
+    assert p["p_greater"] == pytest.approx(tail, rel=1e-9)
+    assert p["p_less"] > 0.99 and tail < p["p_two_sided"] <= 2 * tail
+
+
+def test_the_claim_verdict_follows_the_evidence():
+    def comparison(optimizer, consec, baseline, runs=30):
+        records = [record(optimizer, "consec", i, i < consec) for i in range(runs)]
+        records += [record(optimizer, "none", i, i < baseline) for i in range(runs)]
+        return compare_consec(summarise(records))
+
+    assert claim_verdict(comparison("sgd", 29, 15) + comparison("adam", 28, 10)).startswith(
+        "**confirmed**"
+    )
+    assert claim_verdict(comparison("sgd", 29, 15) + comparison("adam", 24, 22)).startswith(
+        "**not confirmed**"
+    )
+    assert claim_verdict(comparison("sgd", 5, 25)).startswith("**refuted**")
+
+
+def test_the_report_writes_tables_figures_and_per_run_json(tmp_path):
+    records = [
+        record("sgd", f, i, converged=i % 2 == 0) for f in ("none", "consec") for i in range(4)
+    ]
+    path = write_report(records, tmp_path, {"trainer": "oracle"}, missing=1)
+    text = path.read_text()
+    assert "| sgd | **50%** 2/4" in text and "80%" in text  # ours beside the paper's
+    assert "1 missing" in text and "Fisher" in text
+    assert (tmp_path / "loss_sgd.png").stat().st_size > 0
+    assert (tmp_path / "loss_sgd_consec.png").exists()
+    assert len(list((tmp_path / "runs").glob("*.json"))) == 8
+    settings = json.loads((tmp_path / "settings.json").read_text())["settings"]
+    assert settings[0] | {"ci95": None} == {
+        "optimizer": "sgd",
+        "feedback": "none",
+        "runs": 4,
+        "converged": 2,
+        "rate": 0.5,
+        "ci95": None,
+        "paper_rate": 0.8,
+    }
+
+
+# --- the command and the Ray backend ------------------------------------------------------------
+
+
+def test_cli_experiment_trains_reports_and_prints_json(tmp_path):
+    out = tmp_path / "exp"
+    args = [
+        "experiment",
+        "--runs",
+        "1",
+        "--episodes",
+        "5",
+        "--optimizers",
+        "adagrad",
+        "--trainer",
+        "oracle",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--json",
+    ]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    settings = json.loads(result.output)["settings"]
+    assert [(s["optimizer"], s["feedback"], s["runs"]) for s in settings] == [
+        ("adagrad", "none", 1),
+        ("adagrad", "consec", 1),
+    ]
+    assert (out / "report.md").exists()
+    again = CliRunner().invoke(main, [*args[:-1], "--report-only"])
+    assert again.exit_code == 0 and "adagrad consec: " in again.output
+    bad = CliRunner().invoke(main, ["experiment", "--optimizers", "adagrad", "--feedback", "prdc"])
+    assert bad.exit_code == 2 and "no setting" in bad.output
+
+
+def test_ray_backend_gives_the_same_runs(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        specs = plan_grid(2, 10, ["adam"], ["none"], "oracle")
+        with ResultStore(tmp_path / "ray.sqlite") as store:
+            on_ray = run_experiment(specs, store, TINY, backend="ray", source=ORACLE)
+        with ResultStore(tmp_path / "local.sqlite") as store:
+            local = run_experiment(specs, store, TINY, workers=1, source=ORACLE)
+    finally:
+        ray.shutdown()
+    assert on_ray.computed == 2
+    assert [r.summary["steps"] for r in on_ray.records] == [
+        r.summary["steps"] for r in local.records
+    ]
