@@ -12,7 +12,9 @@ Measures, in one process and one after the other (so both see about the same mac
    (replay buffer, minibatch 32), evaluated the same way every ``--sb3-eval-steps`` steps,
    for at most ``--sb3-seconds`` of wall time.
 
-Evaluation time is excluded from both wall times. SB3 is a dev dependency only
+Evaluation time is excluded from both wall times. The machine is shared, so the report also
+gives process CPU seconds (ours trains on one thread, so its CPU seconds are what an unloaded
+core would take) and the load average before and after. SB3 is a dev dependency only
 (``pip install -e '.[dev]'``). Run: ``python eval/train_bench.py [--out results.json]``;
 it prints a JSON report and the load average before and after.
 """
@@ -45,12 +47,16 @@ def held_out_accuracy(actions: np.ndarray, bank: ImageBank) -> dict[str, float]:
 def bench_ours(episodes: int, eval_every: int, seed: int) -> dict:
     config = DQNConfig(episodes=episodes, eval_every=eval_every, seed=seed)
     images = load_images(config.task.images)
+    cpu_started = time.process_time()
     result = train(config, images=images)
+    cpu_seconds = time.process_time() - cpu_started
     first = result.first_convergence()
     return {
         "episodes": episodes,
         "steps": result.steps,
-        "seconds_with_evaluations": round(result.seconds, 2),
+        "training_seconds": round(result.seconds, 2),
+        "process_cpu_seconds_with_evaluations": round(cpu_seconds, 2),
+        "steps_per_cpu_second": round(result.steps / cpu_seconds, 1),
         "steps_per_second": round(result.steps / result.seconds, 1),
         "converged_at_end": result.converged,
         "per_state_accuracy": result.per_state_accuracy,
@@ -116,13 +122,16 @@ def bench_sb3(max_seconds: float, eval_every_steps: int, seed: int) -> dict:
         device="cpu",
     )
     progress.started = time.perf_counter()
+    cpu_started = time.process_time()
     model.learn(total_timesteps=10**9, callback=EvaluateAndCap())
+    cpu_seconds = time.process_time() - cpu_started
     steps = model.num_timesteps
     seconds = progress.training_seconds()
     first = progress.first_converged
     return {
         "steps": steps,
         "training_seconds": round(seconds, 2),
+        "process_cpu_seconds_with_evaluations": round(cpu_seconds, 2),
         "steps_per_second": round(steps / seconds, 1),
         "time_cap_seconds": max_seconds,
         "first_converged_steps": first["steps"] if first else None,
@@ -136,7 +145,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20_000, help="our run's episodes")
     parser.add_argument("--eval-every", type=int, default=500, help="our evaluation period")
     parser.add_argument("--sb3-seconds", type=float, default=600.0, help="SB3 wall-time cap")
-    parser.add_argument("--sb3-eval-steps", type=int, default=1000, help="SB3 eval period")
+    parser.add_argument("--sb3-eval-steps", type=int, default=500, help="SB3 eval period")
+    parser.add_argument("--sb3-threads", type=int, default=1, help="torch threads for SB3")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-sb3", action="store_true", help="only benchmark ours")
     parser.add_argument("--out", help="also write the JSON report to this file")
@@ -147,8 +157,10 @@ def main() -> None:
     report["ours"] = bench_ours(args.episodes, args.eval_every, args.seed)
     report["load_average_after_ours"] = os.getloadavg()
     if not args.skip_sb3:
-        # SB3 gets every core torch wants to use; ours runs on one thread by design.
-        torch.set_num_threads(os.cpu_count() or 1)
+        # One torch thread for SB3 too: on this shared 2-core machine two threads made its
+        # steps about 3x slower (0.46 vs 1.39 s per step measured at load average 9).
+        torch.set_num_threads(args.sb3_threads)
+        report["sb3_threads"] = args.sb3_threads
         report["sb3"] = bench_sb3(args.sb3_seconds, args.sb3_eval_steps, args.seed)
         report["load_average_after_sb3"] = os.getloadavg()
         ours_time = report["ours"]["first_converged_seconds"]

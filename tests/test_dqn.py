@@ -42,8 +42,9 @@ def test_defaults_are_table_3_and_algorithm_1():
 
 
 def test_a_few_thousand_steps_reach_the_optimal_policy_on_easy_images():
-    result = train(easy(episodes=2500, optimizer="adam", seed=0), images=EASY_IMAGES)
-    assert result.steps < 6000
+    # Seeds 0-3 all converged within 750 episodes here; 1,500 leaves a margin.
+    result = train(easy(episodes=1500, optimizer="adam", seed=0), images=EASY_IMAGES)
+    assert result.steps < 4000
     assert result.per_state_accuracy == {s: 1.0 for s in result.per_state_accuracy}
     assert result.converged
 

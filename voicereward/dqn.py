@@ -19,10 +19,19 @@ After training the greedy policy is evaluated on the *held-out* images: the run 
 **converged to the optimal policy** when, for every one of the 5 states, at least
 ``convergence_threshold`` (95%) of its held-out images get the optimal action (``a = d``).
 
-Speed: the image is downsampled inside the network (average pooling) before a small CNN; one
-forward pass serves both the action choice and the gradient step; the target network is only
-evaluated when the episode goes on; fused optimizer kernels are used where torch has them;
-torch runs on ``torch_threads`` threads (1 is fastest for batch-1 steps).
+The Q-network (ours; the paper does not describe its CNN): the image is average-pooled 4x
+(to 32 x 42), then two strided convolutions (8 and 16 channels), a 64-unit hidden layer and
+5 outputs, with leaky ReLUs and Glorot-uniform initialisation.
+
+Speed: the training images are preprocessed once into a tensor bank, and each observation is
+looked up by the image index the environment reports; one forward pass serves both the
+action choice and the gradient step; the target network is only evaluated when the episode
+goes on; fused optimizer kernels are used where torch has them; torch runs on
+``torch_threads`` threads (1 is fastest for batch-1 steps).
+
+Random streams, one set per run, so runs can also be replayed side by side: network
+initialisation from ``torch.manual_seed(seed)``; the environment from ``reset(seed=seed)``;
+exploration from ``numpy.random.default_rng([seed, 1])``; the trainer from its own seed.
 """
 
 from __future__ import annotations
@@ -148,10 +157,16 @@ class QNetwork(nn.Module):
             nn.LeakyReLU(0.01),
             nn.Linear(self.config.hidden, n_actions),
         )
+        # Glorot-uniform weights, zero biases: with torch's smaller default initialisation
+        # and inputs in [0, 1], SGD at lr 0.001 barely moved within 20,000 episodes here.
+        for layer in self.modules():
+            if isinstance(layer, nn.Conv2d | nn.Linear):
+                nn.init.xavier_uniform_(layer.weight)
+                nn.init.zeros_(layer.bias)
 
     def preprocess(self, images: torch.Tensor) -> torch.Tensor:
-        """uint8 HWC -> float CHW in [-0.5, 0.5] (centred), average-pooled by ``downsample``."""
-        scaled = images.permute(0, 3, 1, 2).float().div_(255.0).sub_(0.5)
+        """uint8 HWC -> float CHW in [-1, 1], average-pooled by ``downsample``."""
+        scaled = images.permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
         return F.avg_pool2d(scaled, self.config.downsample)
 
     def q_values(self, inputs: torch.Tensor) -> torch.Tensor:

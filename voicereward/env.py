@@ -133,6 +133,27 @@ def transition(
     return next_level, reward, balanced
 
 
+def outcome_table(task: TableTaskConfig) -> list[list[tuple[int, float, bool, bool]]]:
+    """:func:`transition` tabulated: ``table[state][action]`` = (next state index, reward,
+    balanced, undefined). Looking a step up is much cheaper than computing it with numpy."""
+    levels = np.array(task.state_levels)[:, None]
+    action_levels = np.array(task.action_levels)[None, :]
+    next_level, reward, balanced = transition(levels, action_levels, task)
+    undefined = is_undefined(levels, action_levels)
+    return [
+        [
+            (
+                task.state_levels.index(int(next_level[s, a])),
+                float(reward[s, a]),
+                bool(balanced[s, a]),
+                bool(undefined[s, a]),
+            )
+            for a in range(len(task.action_levels))
+        ]
+        for s in range(len(task.state_levels))
+    ]
+
+
 def optimal_action(state_index: int, task: TableTaskConfig) -> int:
     """The action index that balances a state in one step (the mirror of the human)."""
     needed = task.state_levels[state_index] - task.target_level
@@ -179,6 +200,7 @@ class TableBalancingEnv(gym.Env):
         self.images = images or load_images(self.task.images)
         self.bank = self.images.train if split == "train" else self.images.test
         self._indices_by_state = [self.bank.indices_of(s) for s in range(len(STATES))]
+        self._outcomes = outcome_table(self.task)
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(0, 255, IMAGE_SHAPE, np.uint8)
         self.action_space = gym.spaces.Discrete(len(ACTIONS))
@@ -189,7 +211,8 @@ class TableBalancingEnv(gym.Env):
     def _show(self, state_index: int) -> np.ndarray:
         """Pick a random image of a state; return a copy, since callers may keep or edit it."""
         self._state_index = state_index
-        self._image_index = int(self.np_random.choice(self._indices_by_state[state_index]))
+        indices = self._indices_by_state[state_index]
+        self._image_index = int(indices[self.np_random.integers(len(indices))])
         return self.bank.images[self._image_index].copy()
 
     def _info(self) -> dict[str, Any]:
@@ -219,17 +242,12 @@ class TableBalancingEnv(gym.Env):
         """
         if not self.action_space.contains(action):
             raise UserError(f"action must be an integer in 0..{len(ACTIONS) - 1}, got {action!r}")
-        level = self.task.state_levels[self._state_index]
-        action_level = self.task.action_levels[int(action)]
-        next_level, reward, balanced = transition(level, action_level, self.task)
+        next_state, reward, balanced, undefined = self._outcomes[self._state_index][int(action)]
         self._steps += 1
-        observation = self._show(self.task.state_levels.index(int(next_level)))
-        info = self._info() | {
-            "undefined": bool(is_undefined(level, action_level)),
-            "target_reached": bool(balanced),
-        }
+        observation = self._show(next_state)
+        info = self._info() | {"undefined": undefined, "target_reached": balanced}
         truncated = not balanced and self._steps >= self.task.max_steps
-        return observation, float(reward), bool(balanced), bool(truncated), info
+        return observation, reward, balanced, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The current camera image when ``render_mode="rgb_array"``."""

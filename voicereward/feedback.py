@@ -29,6 +29,7 @@ so a clip is synthesised and recognised once, however often it is drawn.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, MutableMapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -221,11 +222,12 @@ def voice_trainer(
 ) -> VoiceTrainer:
     """A :class:`VoiceTrainer`: dataset phrases, the default synthetic voices, ``to_reward``."""
     from voicereward import reward, tts
+    from voicereward.audio import SAMPLE_RATE
     from voicereward.corpora import load_dataset
 
     return VoiceTrainer(
         tts.synthesize,
-        reward.to_reward,
+        functools.partial(reward.to_reward, sample_rate=SAMPLE_RATE),  # tts speaks at 16 kHz
         load_dataset(),
         list(voices or tts.DEFAULT_VOICES),
         seed,
