@@ -36,6 +36,8 @@ def test_the_page_and_its_scripts_are_served_locally(served):
     script = client.get("/static/app.js")
     assert script.status_code == 200 and "getUserMedia" in script.text
     assert client.get("/static/style.css").status_code == 200
+    worklet = client.get("/static/recorder-worklet.js")
+    assert worklet.status_code == 200 and 'registerProcessor("recorder"' in worklet.text
 
 
 def test_state_describes_the_waiting_step_and_its_images(served):

@@ -140,12 +140,13 @@ async function startRecording() {
       audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false },
     });
     const context = new AudioContext();
+    await context.audioWorklet.addModule("/static/recorder-worklet.js");
     const source = context.createMediaStreamSource(stream);
-    // ScriptProcessor: deprecated but universally available, and needs no extra module file
-    const processor = context.createScriptProcessor(4096, 1, 1);
-    processor.onaudioprocess = (e) => recorder && recorder.chunks.push(new Float32Array(e.inputBuffer.getChannelData(0)));
+    const processor = new AudioWorkletNode(context, "recorder");
+    const chunks = recorder.chunks;
+    processor.port.onmessage = (e) => chunks.push(e.data);
     source.connect(processor);
-    processor.connect(context.destination);
+    processor.connect(context.destination);  // keeps the node pulled; it outputs silence
     Object.assign(recorder, { stream, context, source, processor, rate: context.sampleRate });
     recorder.limit = setTimeout(stopRecording, 1000 * (state.max_utterance_seconds - 0.5));
   })();
@@ -158,7 +159,7 @@ async function startRecording() {
 function cleanUp() {
   if (!recorder) return;
   clearTimeout(recorder.limit);
-  if (recorder.processor) recorder.processor.disconnect();
+  if (recorder.processor) { recorder.processor.port.onmessage = null; recorder.processor.disconnect(); }
   if (recorder.source) recorder.source.disconnect();
   if (recorder.stream) recorder.stream.getTracks().forEach((t) => t.stop());
   if (recorder.context) recorder.context.close();
