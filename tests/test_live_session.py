@@ -207,3 +207,16 @@ def test_feedbacks_given_from_many_threads_apply_once(tmp_path, open_session):
     session.stop()
     assert sum(r.applied for r in results) == 1
     assert session.counters.feedback_applied == 1
+
+
+def test_pressing_push_to_talk_holds_the_wait_clock(tmp_path, open_session):
+    options = LiveOptions(
+        wait_seconds=0.3, hold_seconds=5.0, checkpoint_seconds=60, eval_seconds=60
+    )
+    session = open_session(ScriptedListener(), options=options)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    assert session.hold(step)
+    assert not session.hold(step + 1)
+    time.sleep(0.6)  # twice the wait: without the hold it would have timed out
+    assert waiting_step(session)["step"] == step
+    assert session.give_feedback(step, wav_bytes()).applied
