@@ -803,7 +803,9 @@ def experiment_command(
     store = ResultStore(out_dir / "runs.sqlite")
     started = time.perf_counter()
     if report_only:
-        keys = experiments.grid_keys(specs, base, experiments.source_fingerprint(trainer))
+        kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
+        source = experiments.build_feedback_source(kind, compute=False)
+        keys = experiments.grid_keys(specs, base, source.fingerprint)
         computed = 0
     else:
         kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"

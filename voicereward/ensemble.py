@@ -5,10 +5,11 @@ that size torch spends its time dispatching tiny operations, not computing. This
 ``K`` independent runs at once, so each tensor operation does ``K`` runs' work:
 
 - **Stacked weights** (:class:`StackedQNetworks`): the ``K`` Q-networks' parameters live in one
-  tensor per layer. Convolutions run as one *grouped* convolution (``groups=K``, each run's
-  image in its own channel group); linear layers as one batched matrix product, with weights
-  stored ``(K, in, out)`` so their gradients come out contiguous (measured here: ~1.6x faster
-  than ``torch.func.vmap`` over ``functional_call``, which pays for transposed layouts).
+  tensor per layer. Each layer runs as one batched matrix product (``torch.baddbmm``):
+  convolutions over unfolded patches (im2col), linear layers with weights stored
+  ``(K, in, out)`` so their gradients come out contiguous. Measured here on 2 cores: the
+  stacked linear layout ~1.6x faster than ``torch.func.vmap`` over ``functional_call``, and
+  im2col ~2x faster than one grouped convolution (``groups=K``) for these small layers.
 - **One optimizer over the stacks**: SGD, Adam, Adagrad and Adadelta are elementwise, so
   :func:`voicereward.dqn.make_optimizer` applied to stacked tensors performs exactly each
   run's own update. The loss is the *sum* of the runs' squared TD errors: run ``k``'s slice
@@ -25,8 +26,8 @@ each image as :class:`~voicereward.env.TableBalancingEnv` does), the exploration
 (``default_rng([seed, 1])``), the feedback schedule and trainer, and the optimizer state
 (its slice of the stacks). The environment is stepped with the environment module's own
 vectorised :func:`~voicereward.env.transition`. The result therefore equals running the
-seeds one by one up to floating-point noise (grouped vs single convolutions sum in another
-order); ``tests/test_ensemble.py`` checks this against :func:`voicereward.dqn.train`.
+seeds one by one up to floating-point noise (batched products sum in another order than
+single convolutions); ``tests/test_ensemble.py`` checks this against :func:`voicereward.dqn.train`.
 
 Limits: every run of an ensemble shares the optimizer, learning rate, gamma, target sync,
 network shape, task and images (they may differ in seed, feedback schedule and episodes);
@@ -137,18 +138,10 @@ class StackedQNetworks:
     def q_values(self, inputs: torch.Tensor) -> torch.Tensor:
         """Member ``k``'s Q-values of ``inputs[k]``: preprocessed ``(K, C, H, W)`` -> ``(K, A)``."""
         k = self.size
-        hidden = inputs.reshape(1, k * inputs.shape[1], *inputs.shape[2:])
+        hidden = inputs
         for _, module, tensors in self.layers:
             if isinstance(module, nn.Conv2d):
-                hidden = F.conv2d(
-                    hidden,
-                    tensors[0],
-                    tensors[1],
-                    stride=module.stride,
-                    padding=module.padding,
-                    dilation=module.dilation,
-                    groups=k,
-                )
+                hidden = _stacked_conv2d(hidden, tensors[0], tensors[1], module)
             elif isinstance(module, _CHANNELWISE):
                 hidden = module(hidden)
             elif isinstance(module, nn.Flatten):
@@ -171,6 +164,26 @@ class StackedQNetworks:
         network = QNetwork(self.template.config, n_actions=self.template.head[-1].out_features)
         network.load_state_dict({k: v.detach().clone().contiguous() for k, v in state.items()})
         return network
+
+
+def _stacked_conv2d(
+    inputs: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, like: nn.Conv2d
+) -> torch.Tensor:
+    """Member ``k``'s convolution of ``inputs[k]``, as one batched product over unfolded
+    patches (im2col): ``(K, C, H, W)`` -> ``(K, out, H', W')``."""
+    k, _, height, width = inputs.shape
+    out = like.out_channels
+    patches = F.unfold(
+        inputs, like.kernel_size, dilation=like.dilation, padding=like.padding, stride=like.stride
+    )
+    outputs = torch.baddbmm(bias.view(k, out, 1), weight.view(k, out, -1), patches)
+    sizes = [
+        (size + 2 * pad - dil * (kernel - 1) - 1) // stride + 1
+        for size, pad, dil, kernel, stride in zip(
+            (height, width), like.padding, like.dilation, like.kernel_size, like.stride, strict=True
+        )
+    ]
+    return outputs.view(k, out, *sizes)
 
 
 def held_out_accuracy(

@@ -13,15 +13,19 @@ of each phrase text for ``text``; the full ``audio -> ASR -> sentiment`` output 
 of every (voice, phrase) clip for ``voice``. The pipeline is deterministic, so computing each
 clip once and reusing it is exactly what a :class:`~voicereward.feedback.VoiceTrainer` does
 inside one run; the clip values are also cached on disk (:func:`clip_cache_dir`) under a
-fingerprint of the pipeline (its source files, the sentiment head, the dataset, the voices),
-so a changed pipeline never reuses old values.
+hash of the pipeline's configuration (sentiment model and head file, dataset, voices, speech
+settings). The run keys include a hash of the values themselves, so runs are reused only
+when they would hear exactly the same feedback. The cache is not keyed by the pipeline's
+code (it changes often while it is developed); a warning says when the code differs from
+the code that filled the cache, and deleting the cache recomputes it.
 
 **Runs and batches.** Runs of one optimizer are trained together by
 :func:`voicereward.ensemble.train_ensemble` (same results as one by one, many times faster);
 batches run on a local process pool (default) or a Ray cluster. Each finished run is stored
 at once in an :class:`~voicereward.experiment_store.ResultStore` under :func:`run_key`, a hash
 of its full configuration; a rerun skips what is stored, so a crashed or interrupted grid
-resumes where it was.
+resumes where it was. Scripts that use the local backend need the usual
+``if __name__ == "__main__":`` guard: its workers are spawned processes.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import math
 import os
 import queue
@@ -45,6 +50,8 @@ from voicereward.errors import UserError
 from voicereward.experiment_store import ResultStore, RunRecord
 from voicereward.feedback import FEEDBACK_KINDS, TRAINER_KINDS, FeedbackTrainer
 
+log = logging.getLogger(__name__)
+
 PAPER_GRID: dict[str, tuple[str, ...]] = {
     "sgd": ("none", "consec", "prdc"),
     "adam": ("none", "consec", "prdc"),
@@ -58,8 +65,8 @@ PAPER_RUNS = 30
 
 BACKENDS = ("local", "ray")
 
-# Files whose code decides a run's outcome; their hash is stored with each run (for audit)
-# and is part of the clip-cache fingerprint for the voice pipeline's files.
+# Files whose code decides a run's outcome (their hash is stored with each run, for audit)
+# and the voice pipeline's files (their hash is stored with the clip cache).
 _PACKAGE_DIR = Path(__file__).resolve().parent
 TRAINING_SOURCES = ("dqn.py", "env.py", "images.py", "feedback.py", "ensemble.py")
 PIPELINE_SOURCES = ("reward.py", "sentiment.py", "tts.py", "audio.py", "vad.py", "asr")
@@ -244,31 +251,28 @@ def clip_cache_dir() -> Path:
     return Path(root) / "clips"
 
 
-def source_fingerprint(kind: str) -> dict[str, Any]:
-    """What a trainer kind's feedback values depend on (hashes of files, no model loaded)."""
+def _pipeline_config(kind: str) -> dict[str, Any]:
+    """The configuration a trainer kind's values come from (file hashes, no model loaded)."""
     if kind == "oracle":
         return {"trainer": "oracle", "value": 1.0}
     from voicereward.corpora import DATASET_PATH
     from voicereward.sentiment import DEFAULT_MODEL, HEAD_PATH
 
+    config = {
+        "trainer": kind,
+        "sentiment": DEFAULT_MODEL,
+        "sentiment_head": _sha256_of([HEAD_PATH]),
+        "dataset": _sha256_of([DATASET_PATH]),
+    }
     if kind == "text":
-        return {
-            "trainer": "text",
-            "sentiment": DEFAULT_MODEL,
-            "sentiment_head": _sha256_of([HEAD_PATH]),
-            "sentiment_code": _sha256_of(_sources(["sentiment.py"])),
-            "dataset": _sha256_of([DATASET_PATH]),
-        }
+        return config
     if kind == "voice":
         from voicereward import tts
 
-        return {
-            "trainer": "voice",
-            "pipeline": "tts.synthesize -> reward.to_reward (default ASR and sentiment)",
-            "pipeline_code": _sha256_of(_sources(PIPELINE_SOURCES)),
-            "sentiment_head": _sha256_of([HEAD_PATH]),
-            "dataset": _sha256_of([DATASET_PATH]),
+        return config | {
+            "pipeline": "tts.synthesize -> reward.to_reward (default ASR: whisper)",
             "voices": list(tts.DEFAULT_VOICES),
+            "tts": {"rate": tts.DEFAULT_RATE, "pitch": tts.DEFAULT_PITCH},
         }
     raise UserError(f"unknown trainer {kind!r}; use one of {', '.join(TRAINER_KINDS)}")
 
@@ -277,16 +281,22 @@ def build_feedback_source(
     kind: str,
     cache_dir: Path | None = None,
     on_clip: Callable[[int, int], None] | None = None,
+    compute: bool = True,
 ) -> FeedbackSource:
     """Precompute a trainer kind's feedback values (voice: every clip, cached on disk).
+
+    The source's fingerprint (part of every run key) is the pipeline's configuration plus a
+    hash of the values themselves, so runs are reused exactly when they would hear the same
+    feedback.
 
     :param kind: ``oracle``, ``text`` or ``voice``
     :param cache_dir: clip cache folder (default :func:`clip_cache_dir`)
     :param on_clip: progress, called with (clips done, clips in all) while computing clips
+    :param compute: ``False``: use cached clips only, raise if some are missing
     """
-    fingerprint = source_fingerprint(kind)
+    config = _pipeline_config(kind)
     if kind == "oracle":
-        return FeedbackSource("oracle", fingerprint=fingerprint)
+        return FeedbackSource("oracle", fingerprint=config)
     from voicereward.corpora import load_dataset
 
     phrases = [(p.text, p.label) for p in load_dataset()]
@@ -296,27 +306,54 @@ def build_feedback_source(
         texts = sorted({text for text, _ in phrases})
         scores = load_sentiment().score_batch(texts)
         values = dict(zip(texts, (float(v) for v in scores), strict=True))
-        return FeedbackSource("text", phrases, [], values, fingerprint)
-    return _voice_source(phrases, fingerprint, cache_dir or clip_cache_dir(), on_clip)
+        voices = []
+    else:
+        voices = config["voices"]
+        cache = cache_dir or clip_cache_dir()
+        values = _clip_values(phrases, config, cache, on_clip, compute)
+        if all(v is None for v in values.values()):
+            raise UserError(
+                "the voice pipeline understood none of the clips (no feedback at all); check "
+                "`voicereward reward` on a clip, or use --trainer text or oracle"
+            )
+    values_hash = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+    return FeedbackSource(kind, phrases, voices, values, config | {"values": values_hash})
 
 
-def _voice_source(
+def _clip_values(
     phrases: list[tuple[str, int]],
-    fingerprint: dict[str, Any],
+    config: dict[str, Any],
     cache_dir: Path,
     on_clip: Callable[[int, int], None] | None,
-) -> FeedbackSource:
-    """Every (voice, phrase) clip through tts.synthesize -> reward.to_reward, once."""
+    compute: bool,
+) -> dict[str, float | None]:
+    """Every (voice, phrase) clip through tts.synthesize -> reward.to_reward, once.
+
+    The cache file is named by a hash of the pipeline's configuration; it also records a
+    hash of the pipeline's code, and a warning is logged when that code has changed since
+    (delete the cache to recompute).
+    """
     from voicereward import tts
 
-    voices = fingerprint["voices"]
-    digest = hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:16]
+    digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
     cache_path = cache_dir / f"{digest}.json"
-    values: dict[str, float | None] = {}
+    code = _sha256_of(_sources(PIPELINE_SOURCES))
+    cached: dict[str, Any] = {"values": {}, "pipeline_code": code}
     if cache_path.is_file():
-        values = json.loads(cache_path.read_text())["values"]
-    wanted = [f"{voice}\t{text}" for voice in voices for text, _ in phrases]
+        cached = json.loads(cache_path.read_text())
+        if cached.get("pipeline_code") != code:
+            log.warning(
+                "the clip cache %s was computed by other pipeline code; delete it to recompute",
+                cache_path,
+            )
+    values = cached["values"]
+    wanted = [f"{voice}\t{text}" for voice in config["voices"] for text, _ in phrases]
     missing = [key for key in wanted if key not in values]
+    if missing and not compute:
+        raise UserError(
+            f"{len(missing)} voice clips are not in the cache {cache_path}; "
+            "run the experiment without --report-only to compute them"
+        )
     if missing:
         from voicereward.audio import SAMPLE_RATE
         from voicereward.reward import to_reward
@@ -326,15 +363,11 @@ def _voice_source(
             value = to_reward(tts.synthesize(text, voice), SAMPLE_RATE)
             values[key] = None if value is None else float(value)
             if done % 20 == 0 or done == len(missing):  # keep progress if interrupted
-                _write_json_atomic(cache_path, {"fingerprint": fingerprint, "values": values})
+                payload = {"config": config, "pipeline_code": cached["pipeline_code"]}
+                _write_json_atomic(cache_path, payload | {"values": values})
             if on_clip is not None:
                 on_clip(done, len(missing))
-    if all(values[key] is None for key in wanted):
-        raise UserError(
-            "the voice pipeline understood none of the clips (no feedback at all); check "
-            "`voicereward reward` on a clip, or use --trainer text or oracle"
-        )
-    return FeedbackSource("voice", phrases, voices, {k: values[k] for k in wanted}, fingerprint)
+    return {key: values[key] for key in wanted}
 
 
 def _write_json_atomic(path: Path, payload: Any) -> None:
