@@ -74,9 +74,10 @@ class ImageConfig:
     :param folder: a folder of real images with one sub-folder per state; ``None`` renders
     :param train_per_class: rendered training images per state
     :param test_per_class: rendered held-out images per state
-    :param nuisance: rendered nuisance variation, 0 (clean, easy) to 1 (heavy); the default
-        0.5 is what the default small CNN learns to see through from 200 images per state
-        within the paper's 20,000 episodes (at 1.0 it mostly does not)
+    :param nuisance: rendered nuisance variation, 0 (clean, easy) to 1 (heavy). At the
+        default 0.5 the default CNN, trained as a plain classifier one image per step, reached
+        96-100% per state on held-out images in 16,000 steps; at 1.0 it stayed at 80-90% on
+        some states, too hard for a 20,000-episode run
     :param seed: fixes the rendered images, or the split of a folder
     :param test_fraction: held-out share of a folder's images
     """
