@@ -67,7 +67,7 @@ def test_engines_are_cached_per_name_and_options(engine):
 
 
 def test_batch_keeps_order(engine):
-    clips = [synthesize(phrase, "en-us+f3") for phrase in PHRASES]
+    clips = [synthesize(phrase, "en-gb") for phrase in PHRASES]
     texts = [normalize_text(t.text) for t in engine.transcribe_batch(clips, SAMPLE_RATE)]
     assert texts == [normalize_text(phrase) for phrase in PHRASES]
 

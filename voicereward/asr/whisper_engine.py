@@ -7,7 +7,14 @@ to 30 s whatever its ``chunk_length`` says, so for clips that fit in
 clip, padded to the shorter window, one ``encode`` and one ``generate`` with the prompt built
 here (the optional vocabulary hint as token ids, no timestamps). Longer clips go through
 faster-whisper's ordinary ``transcribe``. ``window_seconds=30`` gives faster-whisper's own
-behaviour.
+encoder input.
+
+The defaults are the best combination measured by ``eval/asr_bench.py`` on espeak-ng voices
+(figures in the closing note of issue 3): the base model (tiny.en is about 4x cheaper but
+clearly less accurate), a 20 s window (10 s loses accuracy), 0.3 s of padding (speech that
+starts at the first sample loses its first word), the dataset phrases as a prompt hint, and
+beam 10 whose n-best list is searched for a dataset phrase within ``prefer_vocabulary`` of
+the top hypothesis. Speech far from every phrase is still transcribed freely.
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ from voicereward.vad import DEFAULT_DETECTOR, SpeechDetector
 _MAX_WINDOW_SECONDS = 30.0
 _MAX_PROMPT_TOKENS = 223  # Whisper keeps at most max_length // 2 - 1 previous-text tokens
 
+HINT_STYLES = ("sentences", "words")
+
 
 class WhisperEngine(ASREngine):
     """Whisper through faster-whisper.
@@ -45,8 +54,11 @@ class WhisperEngine(ASREngine):
     :param cpu_threads: threads per decoding; 0 lets CTranslate2 choose.
     :param vocabulary: expected phrases (for ``hint`` and ``prefer_vocabulary``): a list,
         ``"dataset"`` (the 100 feedback phrases) or ``None``.
-    :param hint: give ``vocabulary`` to the decoder as previous text (a hint, not a grammar:
-        Whisper may still output anything).
+    :param hint: how ``vocabulary`` is given to the decoder as previous text (a hint, not a
+        grammar: Whisper may still output anything): ``"sentences"`` (each phrase as a
+        sentence; Whisper keeps only the last 223 tokens, about 70 of the 100 dataset
+        phrases), ``"words"`` (the distinct words, which all fit, but measured worse) or
+        ``None`` (no hint).
     :param prefer_vocabulary: log-probability margin (per token) within which a beam
         hypothesis that is exactly a ``vocabulary`` phrase wins over the top hypothesis;
         ``None`` keeps the top one. Speech far from every phrase is still transcribed freely.
@@ -69,7 +81,7 @@ class WhisperEngine(ASREngine):
         compute_type: str = "int8",
         cpu_threads: int = 0,
         vocabulary: Sequence[str] | str | None = DATASET_VOCABULARY,
-        hint: bool = True,
+        hint: str | None = "sentences",
         prefer_vocabulary: float | None = 1.0,
         language: str = "en",
         max_new_tokens: int = 32,
@@ -111,16 +123,21 @@ class WhisperEngine(ASREngine):
         )
         self._suppress_tokens = list(get_suppressed_tokens(self._tokenizer, [-1]))
         phrases = resolve_vocabulary(vocabulary)
-        self.hint_tokens = self._hint_tokens(phrases) if hint else []
+        self.hint_tokens = self._hint_tokens(phrases, hint)
         self.prefer_vocabulary = prefer_vocabulary
         self._vocabulary = {normalize_text(phrase) for phrase in phrases}
 
-    def _hint_tokens(self, vocabulary: Sequence[str] | None) -> list[int]:
-        """The vocabulary as previous-text tokens, the last ones kept if too long."""
-        if not vocabulary:
+    def _hint_tokens(self, phrases: Sequence[str], style: str | None) -> list[int]:
+        """The vocabulary as previous-text tokens in the given ``hint`` style."""
+        if not phrases or style is None:
             return []
-        hint = " " + " ".join(_as_sentence(phrase) for phrase in vocabulary)
-        return self._tokenizer.encode(hint)[-_MAX_PROMPT_TOKENS:]
+        if style not in HINT_STYLES:
+            raise ASRError(f"hint must be one of {', '.join(HINT_STYLES)} or None, not {style!r}")
+        if style == "sentences":
+            hint = " " + " ".join(_as_sentence(phrase) for phrase in phrases)
+            return self._tokenizer.encode(hint)[-_MAX_PROMPT_TOKENS:]
+        words = dict.fromkeys(word for phrase in phrases for word in phrase.split())
+        return self._tokenizer.encode(" " + " ".join(words))[:_MAX_PROMPT_TOKENS]
 
     def _recognise(self, samples: np.ndarray) -> Recognition:
         if self.enhancer is not None:
