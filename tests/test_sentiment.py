@@ -377,6 +377,13 @@ def test_cli_score_json():
     assert rows[0]["score"] > 0 > rows[1]["score"] and rows[0]["model"] == "vader"
 
 
+def test_cli_score_default_model(minilm):
+    result = CliRunner().invoke(main, ["sentiment", "score", "Well done indeed", "Pick up the cup"])
+    assert result.exit_code == 0, result.output
+    scores = [float(line.split("\t")[0]) for line in result.output.splitlines()]
+    assert scores[0] > 0.5 and abs(scores[1]) < sentiment_train.NEUTRAL_MAX
+
+
 def test_cli_score_bad_model_is_a_one_line_error(tmp_path):
     result = CliRunner().invoke(
         main, ["sentiment", "score", "--model", str(tmp_path / "missing"), "hi"]

@@ -22,10 +22,11 @@ Three backends, all behind :class:`SentimentModel` and :func:`load_sentiment`:
   in [-1, 1] by :func:`label_values` and the score is the expectation of that value under the
   model's softmax.
 
-Every model scores in three steps, as Hugging Face pipelines do: ``preprocess`` (tokenise),
-``forward`` (the network, under the model's lock, so one model object can be shared between
-threads), ``postprocess`` (probabilities -> scores). Empty or blank texts score 0.0 without
-running the network.
+Every model scores in three steps, as Hugging Face pipelines do: ``preprocess`` (the inputs:
+tokens; the default model passes the texts on, so that ``forward`` can add the rests of negated
+texts to the same batch), ``forward`` (the network), ``postprocess`` (probabilities -> scores).
+The three run under the model's lock, so one model object can be shared between threads.
+Empty or blank texts score 0.0 without running the network.
 """
 
 from __future__ import annotations

@@ -36,6 +36,7 @@ seeded initialisation; with the same data and seed it gives the same head.
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import os
@@ -121,10 +122,22 @@ class TrainingSet:
 # --- evaluation lists and the exclusion rule ---------------------------------------------
 
 
+def _read_rows(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
+    """Rows of a project CSV file as dicts; a missing file or column is a LexiconError."""
+    if not path.is_file():
+        raise corpora.LexiconError(f"{path} not found; it ships in the repository's corpora/")
+    with path.open(newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        missing = sorted(set(required) - set(reader.fieldnames or ()))
+        if missing:
+            raise corpora.LexiconError(f"{path}: missing column(s) {missing}")
+        return list(reader)
+
+
 def load_heldout(path: str | os.PathLike | None = None) -> list[LabelledText]:
     """Read the held-out feedback list (columns ``text,label,category``; label -1, 0 or 1)."""
     file = Path(path) if path is not None else HELDOUT_PATH
-    rows = corpora._read_csv(file, ("text", "label", "category"))
+    rows = _read_rows(file, ("text", "label", "category"))
     texts = []
     for number, row in enumerate(rows, 2):
         if row["label"] not in ("-1", "0", "1") or not row["text"].strip():
@@ -240,7 +253,7 @@ class Template:
 def load_templates(path: str | os.PathLike | None = None) -> list[Template]:
     """Read ``corpora/sentiment_templates.csv`` (``signal,template,label,justification``)."""
     file = Path(path) if path is not None else TEMPLATES_PATH
-    rows = corpora._read_csv(file, ("signal", "template", "label", "justification"))
+    rows = _read_rows(file, ("signal", "template", "label", "justification"))
     templates = []
     for number, row in enumerate(rows, 2):
         if row["label"] not in ("word", "flip", "-1", "0", "1") or not row["justification"]:
@@ -258,7 +271,7 @@ def load_slots(path: str | os.PathLike | None = None) -> dict[str, list[str]]:
     """Read ``corpora/sentiment_slots.csv`` as ``{slot: [values in file order]}``."""
     file = Path(path) if path is not None else SLOTS_PATH
     slots: dict[str, list[str]] = {}
-    for row in corpora._read_csv(file, ("slot", "value")):
+    for row in _read_rows(file, ("slot", "value")):
         slots.setdefault(row["slot"].strip(), []).append(row["value"].strip())
     return slots
 
@@ -535,10 +548,15 @@ def accuracy_report(
 
 
 def _sources() -> dict[str, dict[str, str]]:
+    huliu = corpora.default_huliu_dir()
     files = {
         "afinn": corpora.default_afinn_path(),
-        "huliu_positive": corpora._huliu_file(corpora.default_huliu_dir(), corpora.HULIU_FILES[0]),
-        "huliu_negative": corpora._huliu_file(corpora.default_huliu_dir(), corpora.HULIU_FILES[1]),
+        **{
+            f"huliu {path.name}": path
+            for name in corpora.HULIU_FILES
+            for path in (huliu / name, huliu / f"{name}.gz")
+            if path.is_file()
+        },
         "templates": TEMPLATES_PATH,
         "slots": SLOTS_PATH,
         "dataset (excluded)": corpora.DATASET_PATH,
