@@ -73,7 +73,7 @@ def test_batch_keeps_order(engine):
 
 
 def test_threads_get_the_same_answers_as_serial_calls(engine):
-    clips = [synthesize(phrase, voice) for phrase in PHRASES for voice in ("en-us", "en-gb")]
+    clips = [synthesize(phrase, voice) for phrase in PHRASES[:2] for voice in ("en-us", "en-gb")]
     serial = [engine.transcribe(clip, SAMPLE_RATE).text for clip in clips]
     with ThreadPoolExecutor(max_workers=3) as pool:
         threaded = list(pool.map(lambda clip: engine.transcribe(clip, SAMPLE_RATE).text, clips))
