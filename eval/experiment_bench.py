@@ -6,13 +6,15 @@ rendered images) for ``--episodes`` episodes, in this one process on one torch t
 1. sequential: ``--sequential-runs`` runs of :func:`voicereward.dqn.train`, one after another;
 2. batched: ``--batch`` runs at once with :func:`voicereward.ensemble.train_ensemble`.
 
-It reports runs per minute and transitions (steps) per second of each, the speed-up, and the
-projected wall time of the full grid (300 runs x 20,000 episodes) for each way, from the
-measured time per step and the measured steps per episode (a conservative projection: early
-episodes are the longest, before the policy balances the table in one step). It prints the
-load average before and after, since other processes share the cores.
+It reports runs per minute and transitions (steps) per second of each, by wall clock and by
+the CPU time the process got (the fairer figure while other processes compete for the cores),
+the speed-ups, and the projected time of the full grid (300 runs x 20,000 episodes): at the
+measured wall rate in one process, and on two free cores (two processes at the CPU-time
+rate). Projections use the measured steps per episode, which overstates later episodes once
+the policy balances the table in one step; slow learners (Adadelta at lr 0.001) take more.
+It prints the load average before, between and after.
 
-Run: ``python eval/experiment_bench.py [--episodes 1000] [--batch 32] [--out bench.json]``.
+Run: ``python eval/experiment_bench.py [--episodes 1000] [--batch 64] [--out bench.json]``.
 """
 
 from __future__ import annotations
@@ -37,32 +39,39 @@ def load_average() -> list[float]:
 
 def bench_sequential(runs: int, episodes: int, images) -> dict:
     """``runs`` runs of dqn.train, one after the other."""
-    steps, started = 0, time.perf_counter()
+    steps, wall, cpu = 0, time.perf_counter(), time.process_time()
     for seed in range(runs):
         steps += train(DQNConfig(episodes=episodes, seed=seed), images=images).steps
-    return _rates(runs, episodes, steps, time.perf_counter() - started)
+    return _rates(runs, episodes, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
 def bench_batched(runs: int, episodes: int, images) -> dict:
     """``runs`` runs at once in one ensemble."""
     configs = [DQNConfig(episodes=episodes, seed=seed) for seed in range(runs)]
-    started = time.perf_counter()
-    results = train_ensemble(configs, images=images)
-    return _rates(runs, episodes, sum(r.steps for r in results), time.perf_counter() - started)
+    wall, cpu = time.perf_counter(), time.process_time()
+    steps = sum(r.steps for r in train_ensemble(configs, images=images))
+    return _rates(runs, episodes, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
-def _rates(runs: int, episodes: int, steps: int, seconds: float) -> dict:
-    steps_per_episode = steps / (runs * episodes)
-    projected = GRID_RUNS * GRID_EPISODES * steps_per_episode / (steps / seconds)
+def _rates(runs: int, episodes: int, steps: int, seconds: float, cpu_seconds: float) -> dict:
+    """Wall-clock rates, and CPU-time rates (what the process got: fairer while other
+    processes compete for the cores). Projections assume the measured steps per episode."""
+    grid_steps = GRID_RUNS * GRID_EPISODES * steps / (runs * episodes)
     return {
         "runs": runs,
         "episodes": episodes,
         "seconds": round(seconds, 1),
+        "cpu_seconds": round(cpu_seconds, 1),
         "runs_per_minute": round(60 * runs / seconds, 2),
+        "runs_per_cpu_minute": round(60 * runs / cpu_seconds, 2),
         "steps": steps,
         "steps_per_second": round(steps / seconds, 1),
-        "steps_per_episode": round(steps_per_episode, 3),
-        "projected_full_grid_minutes_one_process": round(projected / 60, 1),
+        "steps_per_cpu_second": round(steps / cpu_seconds, 1),
+        "steps_per_episode": round(steps / (runs * episodes), 3),
+        "projected_full_grid_minutes_at_this_wall_rate": round(grid_steps * seconds / steps / 60),
+        "projected_full_grid_minutes_on_two_free_cores": round(
+            grid_steps * cpu_seconds / steps / 60 / 2
+        ),
     }
 
 
@@ -70,7 +79,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--episodes", type=int, default=1000, help="episodes per run")
     parser.add_argument("--sequential-runs", type=int, default=2, help="runs of dqn.train")
-    parser.add_argument("--batch", type=int, default=32, help="runs in the batched ensemble")
+    parser.add_argument("--batch", type=int, default=64, help="runs in the batched ensemble")
     parser.add_argument("--out", default=None, help="also write the JSON report here")
     args = parser.parse_args()
 
@@ -80,9 +89,8 @@ def main() -> None:
     report["load_average_between"] = load_average()
     report["batched"] = bench_batched(args.batch, args.episodes, images)
     report["load_average_after"] = load_average()
-    report["speedup_runs_per_minute"] = round(
-        report["batched"]["runs_per_minute"] / report["sequential"]["runs_per_minute"], 2
-    )
+    for rate in ("runs_per_minute", "runs_per_cpu_minute"):
+        report[f"speedup_{rate}"] = round(report["batched"][rate] / report["sequential"][rate], 2)
     text = json.dumps(report, indent=2)
     print(text)
     if args.out:

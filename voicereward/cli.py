@@ -764,7 +764,7 @@ def _comma_list(choices: tuple[str, ...]):
 @click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
 @click.option(
     "--batch-size",
-    default=32,
+    default=64,
     show_default=True,
     help="At most this many runs of one optimizer trained together as one batched ensemble.",
 )

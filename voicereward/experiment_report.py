@@ -17,6 +17,7 @@ From the stored runs of a grid it writes, into one folder:
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -230,8 +231,10 @@ def plot_losses(records: Sequence[RunRecord], out_dir: Path) -> list[Path]:
         window = max(1, len(runs[0].episode_losses) // 200)
         curves = _setting_curves(runs, window)
         episodes = np.arange(1, curves.shape[1] + 1)
-        mean = np.nanmean(curves, axis=0)
-        low, high = np.nanpercentile(curves, [25, 75], axis=0)
+        with warnings.catch_warnings():  # episodes without any loss (none trained) stay NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(curves, axis=0)
+            low, high = np.nanpercentile(curves, [25, 75], axis=0)
         converged = sum(r.converged for r in runs)
         label = f"{FEEDBACK_NAMES.get(feedback, feedback)} ({converged}/{len(runs)} converged)"
         overlays.setdefault(optimizer, []).append((feedback, episodes, mean, low, high, label))

@@ -162,7 +162,9 @@ def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> li
     """Group runs of one optimizer into ensembles of at most ``batch_size`` runs.
 
     Each optimizer's runs are cut into equal parts, at least ``workers`` of them when there
-    are that many runs, so the workers stay busy until the end.
+    are that many runs, so the workers stay busy until the end. Within an optimizer the runs
+    are ordered by seed first, so every batch holds each setting's share of the seeds: the
+    batches finished by the time of an interruption still give balanced settings.
     """
     if batch_size < 1:
         raise UserError("--batch-size must be at least 1")
@@ -171,6 +173,7 @@ def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> li
     for spec in specs:
         by_optimizer.setdefault(spec.optimizer, []).append(spec)
     for group in by_optimizer.values():
+        group = sorted(group, key=lambda s: (s.seed, FEEDBACK_KINDS.index(s.feedback)))
         parts = max(math.ceil(len(group) / batch_size), min(workers, len(group)))
         size = math.ceil(len(group) / parts)
         batches += [group[i : i + size] for i in range(0, len(group), size)]
@@ -524,7 +527,7 @@ def run_experiment(
     base: DQNConfig | None = None,
     backend: str = "local",
     workers: int | None = None,
-    batch_size: int = 32,
+    batch_size: int = 64,
     address: str | None = None,
     source: FeedbackSource | None = None,
     on_progress: Callable[[int, int, int], None] | None = None,
