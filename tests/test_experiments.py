@@ -221,9 +221,9 @@ def test_the_claim_verdict_follows_the_evidence():
         records += [record(optimizer, "none", i, i < baseline) for i in range(runs)]
         return compare_consec(summarise(records))
 
-    assert claim_verdict(comparison("sgd", 29, 15) + comparison("adam", 28, 10)).startswith(
-        "**confirmed**"
-    )
+    every = [comparison(o, 29, 15) for o in ("sgd", "adam", "adagrad", "adadelta")]
+    assert claim_verdict(sum(every, [])).startswith("**confirmed**")
+    assert claim_verdict(every[0] + every[1]).startswith("**confirmed for sgd, adam only**")
     assert claim_verdict(comparison("sgd", 29, 15) + comparison("adam", 24, 22)).startswith(
         "**not confirmed**"
     )

@@ -41,6 +41,7 @@ PAPER_PERCENT: dict[tuple[str, str], int] = {
 }
 """Optimal-policy convergence rates printed in Tables 4 and 5 (30 runs each)."""
 
+PAPER_OPTIMIZERS = ("sgd", "adam", "adagrad", "adadelta")
 PAPER_RUNS = 30
 FEEDBACK_NAMES = {"none": "Baseline", "consec": "Consec-VF", "prdc": "Prdc-VF"}
 SIGNIFICANCE = 0.05
@@ -178,16 +179,23 @@ def claim_verdict(comparisons: Sequence[dict[str, Any]]) -> str:
         return "not tested: the grid has no optimizer with both Consec-VF and the baseline"
     tested = ", ".join(c["optimizer"] for c in comparisons)
     worse = [c["optimizer"] for c in comparisons if c["verdict"].endswith("worse (significant)")]
-    better = [c["optimizer"] for c in comparisons if c["verdict"].endswith("(significant)")]
+    better = [c["optimizer"] for c in comparisons if c["verdict"].endswith("better (significant)")]
     if worse:
         return (
             f"**refuted**: Consec-VF converged significantly less often than the baseline with "
             f"{', '.join(worse)} (optimizers tested: {tested})"
         )
     if len(better) == len(comparisons):
+        untested = [o for o in PAPER_OPTIMIZERS if o not in {c["optimizer"] for c in comparisons}]
+        if untested:
+            return (
+                f"**confirmed for {tested} only**: Consec-VF converged significantly more often "
+                f"than the baseline there; {', '.join(untested)} not run, so the claim for "
+                "every optimizer stays untested"
+            )
         return (
             f"**confirmed**: Consec-VF converged significantly more often than the baseline "
-            f"with every optimizer tested ({tested})"
+            f"with every optimizer ({tested})"
         )
     short = [
         f"{c['optimizer']} ({c['verdict']})" for c in comparisons if c["optimizer"] not in better
@@ -284,9 +292,11 @@ def _p(value: float) -> str:
     return f"{value:.3f}" if value >= 0.001 else f"{value:.1e}"
 
 
-def _table(summaries: Sequence[SettingSummary], feedbacks: Sequence[str]) -> list[str]:
+def _table(
+    summaries: Sequence[SettingSummary], optimizers: Sequence[str], feedbacks: Sequence[str]
+) -> list[str]:
+    """A markdown table: one row per optimizer (settings not run say so)."""
     cells = {(s.optimizer, s.feedback): s for s in summaries}
-    optimizers = list(dict.fromkeys(s.optimizer for s in summaries))
     header = ["Optimizer"]
     for feedback in feedbacks:
         header += [f"{FEEDBACK_NAMES[feedback]}: ours (95% CI)", "paper"]
@@ -346,11 +356,11 @@ def write_report(
         "",
         "## Table 4: baseline, Consec-VF and Prdc-VF (SGD, Adam)",
         "",
-        *_table([s for s in summaries if s.optimizer in ("sgd", "adam")], FEEDBACK_NAMES),
+        *_table(summaries, ("sgd", "adam"), FEEDBACK_NAMES),
         "",
         "## Table 5: baseline and Consec-VF, four optimizers",
         "",
-        *_table(summaries, ("none", "consec")),
+        *_table(summaries, PAPER_OPTIMIZERS, ("none", "consec")),
         "",
         "Cells: our rate, converged/runs, 95% Wilson interval | the paper's printed rate.",
         "",
