@@ -11,7 +11,7 @@ from voicereward.asr.whisper_engine import WhisperEngine
 from voicereward.audio import SAMPLE_RATE, pad_silence, save_audio
 from voicereward.tts import synthesize
 
-PHRASES = ["Well done", "Try again", "That is not how you do it"]
+PHRASES = ["Try again", "Much better", "You can do better"]
 
 
 @pytest.fixture(scope="module")
@@ -27,6 +27,14 @@ def test_english_phrases_are_transcribed(engine, phrase):
     assert 0.0 < transcript.confidence <= 1.0
     assert transcript.engine.startswith("whisper:")
     assert transcript.seconds > 0
+
+
+def test_dataset_hint_fixes_a_phrase_whisper_alone_gets_wrong():
+    clip = synthesize("That is not how you do it", "en-us")
+    plain = load_engine("whisper", vocabulary=None)
+    assert normalize_text(plain.transcribe(clip, SAMPLE_RATE).text) != "that is not how you do it"
+    hinted = load_engine("whisper", hint="sentences")
+    assert normalize_text(hinted.transcribe(clip, SAMPLE_RATE).text) == "that is not how you do it"
 
 
 def test_speech_outside_the_dataset_is_transcribed_freely(engine):

@@ -13,8 +13,9 @@ Engines (each runs the speech detector first, so silence gives ``text == ""``):
 - ``pocketsphinx``: open vocabulary or a phrase grammar; see
   :class:`~voicereward.asr.sphinx_engine.PocketSphinxEngine`.
 
-Every engine takes ``vocabulary=[phrases]``: a prompt hint for Whisper, a grammar for Vosk
-and PocketSphinx.
+Every engine takes ``vocabulary=[phrases]`` (or ``"dataset"``): for Whisper a preference for
+those phrases among its n-best hypotheses (and, with ``hint="sentences"``, a prompt hint);
+for Vosk and PocketSphinx a grammar.
 """
 
 from __future__ import annotations

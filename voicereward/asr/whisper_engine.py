@@ -12,9 +12,12 @@ encoder input.
 The defaults are the best combination measured by ``eval/asr_bench.py`` on espeak-ng voices
 (figures in the closing note of issue 3): the base model (tiny.en is about 4x cheaper but
 clearly less accurate), a 20 s window (10 s loses accuracy), 0.3 s of padding (speech that
-starts at the first sample loses its first word), the dataset phrases as a prompt hint, and
-beam 10 whose n-best list is searched for a dataset phrase within ``prefer_vocabulary`` of
-the top hypothesis. Speech far from every phrase is still transcribed freely.
+starts at the first sample loses its first word), beam 10, and the dataset phrases as
+``vocabulary`` used only to search the n-best list for a phrase within
+``prefer_vocabulary`` of the top hypothesis. That raised exact matches on the dataset
+phrases and left held-out feedback phrases unchanged. The prompt hint (``hint=
+"sentences"``) raises dataset matches further but lowered held-out matches (55% -> 48%) by
+pulling other speech onto dataset phrases ("You blew it" -> "You did it."), so it is off.
 """
 
 from __future__ import annotations
@@ -81,7 +84,7 @@ class WhisperEngine(ASREngine):
         compute_type: str = "int8",
         cpu_threads: int = 0,
         vocabulary: Sequence[str] | str | None = DATASET_VOCABULARY,
-        hint: str | None = "sentences",
+        hint: str | None = None,
         prefer_vocabulary: float | None = 1.0,
         language: str = "en",
         max_new_tokens: int = 32,
