@@ -29,12 +29,13 @@ def test_english_phrases_are_transcribed(engine, phrase):
     assert transcript.seconds > 0
 
 
-def test_dataset_hint_fixes_a_phrase_whisper_alone_gets_wrong():
-    clip = synthesize("That is not how you do it", "en-us")
+def test_dataset_vocabulary_fixes_phrases_whisper_alone_gets_wrong(engine):
     plain = load_engine("whisper", vocabulary=None)
-    assert normalize_text(plain.transcribe(clip, SAMPLE_RATE).text) != "that is not how you do it"
     hinted = load_engine("whisper", hint="sentences")
-    assert normalize_text(hinted.transcribe(clip, SAMPLE_RATE).text) == "that is not how you do it"
+    for phrase, voice, tuned in [("Nice", "en-us", engine), ("Wrong", "en-us", hinted)]:
+        clip = synthesize(phrase, voice)
+        assert normalize_text(plain.transcribe(clip, SAMPLE_RATE).text) != phrase.lower()
+        assert normalize_text(tuned.transcribe(clip, SAMPLE_RATE).text) == phrase.lower()
 
 
 def test_speech_outside_the_dataset_is_transcribed_freely(engine):

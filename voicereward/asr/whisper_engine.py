@@ -10,14 +10,15 @@ faster-whisper's ordinary ``transcribe``. ``window_seconds=30`` gives faster-whi
 encoder input.
 
 The defaults are the best combination measured by ``eval/asr_bench.py`` on espeak-ng voices
-(figures in the closing note of issue 3): the base model (tiny.en is about 4x cheaper but
-clearly less accurate), a 20 s window (10 s loses accuracy), 0.3 s of padding (speech that
-starts at the first sample loses its first word), beam 10, and the dataset phrases as
-``vocabulary`` used only to search the n-best list for a phrase within
-``prefer_vocabulary`` of the top hypothesis. That raised exact matches on the dataset
-phrases and left held-out feedback phrases unchanged. The prompt hint (``hint=
-"sentences"``) raises dataset matches further but lowered held-out matches (55% -> 48%) by
-pulling other speech onto dataset phrases ("You blew it" -> "You did it."), so it is off.
+(figures in the closing note of issue 3): the English-only tiny model with a 10 s window
+(as accurate as base with a 20 s window on these clips, and about 3.5x cheaper), 0.3 s of
+padding (speech that starts at the first sample loses its first word), beam 10, and the
+dataset phrases as ``vocabulary`` used only to search the n-best list for a phrase within
+``prefer_vocabulary`` of the top hypothesis: that raised exact matches on the dataset
+phrases and left held-out feedback phrases about unchanged. The prompt hint (``hint=
+"sentences"``) raises dataset matches further but lowered held-out matches (tiny.en 63% ->
+56%, base 55% -> 48%) by pulling other speech onto dataset phrases ("You blew it" -> "You
+did it."), so it is off.
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ class WhisperEngine(ASREngine):
         ``None`` keeps the top one. Speech far from every phrase is still transcribed freely.
     :param language: spoken language code (ignored by English-only models).
     :param max_new_tokens: cap on generated tokens, which stops runaway repetitions.
+    :param no_repeat_ngram_size: forbid repeating any token n-gram of this size (0: off).
     :param pad_seconds: silence added before and after the clip; Whisper misses the first
         word of speech that starts at the very first sample.
     :param enhance: a speech-enhancement front-end applied before recognition, by name
@@ -77,9 +79,9 @@ class WhisperEngine(ASREngine):
 
     def __init__(
         self,
-        model: str = "base",
+        model: str = "tiny.en",
         *,
-        window_seconds: float = 20.0,
+        window_seconds: float = 10.0,
         beam_size: int = 10,
         compute_type: str = "int8",
         cpu_threads: int = 0,
@@ -88,6 +90,7 @@ class WhisperEngine(ASREngine):
         prefer_vocabulary: float | None = 1.0,
         language: str = "en",
         max_new_tokens: int = 32,
+        no_repeat_ngram_size: int = 0,
         pad_seconds: float = 0.3,
         enhance: str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
@@ -117,6 +120,7 @@ class WhisperEngine(ASREngine):
         self.window_frames //= self._model.feature_extractor.hop_length
         self.beam_size = beam_size
         self.max_new_tokens = max_new_tokens
+        self.no_repeat_ngram_size = no_repeat_ngram_size
         self.pad_seconds = pad_seconds
         self.enhancer = get_enhancer(enhance) if enhance else None
         multilingual = self._model.model.is_multilingual
@@ -161,6 +165,7 @@ class WhisperEngine(ASREngine):
             beam_size=self.beam_size,
             num_hypotheses=self.beam_size if self.prefer_vocabulary is not None else 1,
             max_length=len(prompt) + self.max_new_tokens,
+            no_repeat_ngram_size=self.no_repeat_ngram_size,
             return_scores=True,
             suppress_blank=True,
             suppress_tokens=self._suppress_tokens,
