@@ -12,7 +12,8 @@ encoder input.
 The defaults are the best combination measured by ``eval/asr_bench.py`` on espeak-ng voices
 (figures in the closing note of issue 3): the English-only tiny model with a 10 s window
 (as accurate as base with a 20 s window on these clips, and about 3.5x cheaper), 0.3 s of
-padding (speech that starts at the first sample loses its first word), beam 10, and the
+padding (speech that starts at the first sample loses its first word), beam 10, no repeated
+token 3-grams (tiny.en otherwise says "turn on the light turn on the light"), and the
 dataset phrases as ``vocabulary`` used only to search the n-best list for a phrase within
 ``prefer_vocabulary`` of the top hypothesis: that raised exact matches on the dataset
 phrases and left held-out feedback phrases about unchanged. The prompt hint (``hint=
@@ -90,7 +91,7 @@ class WhisperEngine(ASREngine):
         prefer_vocabulary: float | None = 1.0,
         language: str = "en",
         max_new_tokens: int = 32,
-        no_repeat_ngram_size: int = 0,
+        no_repeat_ngram_size: int = 3,
         pad_seconds: float = 0.3,
         enhance: str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
