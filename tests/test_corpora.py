@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from voicereward import corpora
+from voicereward import corpora, files
 from voicereward.cli import main
 
 
@@ -201,9 +201,9 @@ def test_write_atomic_leaves_no_partial_file(tmp_path, monkeypatch):
     def boom(*_):
         raise OSError("disk full")
 
-    monkeypatch.setattr(corpora.os, "fsync", boom)
+    monkeypatch.setattr(files.os, "fsync", boom)
     with pytest.raises(OSError):
-        corpora.write_atomic(target, "new\n")
+        files.write_atomic(target, "new\n")
     assert target.read_text() == "old\n"
     assert list(tmp_path.iterdir()) == [target]
 

@@ -67,9 +67,10 @@ def dataset_build(out: str | None, huliu: str | None, afinn: str | None) -> None
     from collections import Counter
 
     from voicereward import corpora
+    from voicereward.files import write_atomic
 
     phrases = corpora.build_dataset(huliu_path=huliu, afinn_path=afinn)
-    path = corpora.write_atomic(out or corpora.DATASET_PATH, corpora.dataset_to_csv(phrases))
+    path = write_atomic(out or corpora.DATASET_PATH, corpora.dataset_to_csv(phrases))
     counts = Counter((p.source, p.label) for p in phrases)
     summary = ", ".join(f"{src} {lab:+d}: {n}" for (src, lab), n in sorted(counts.items()))
     click.echo(f"wrote {len(phrases)} phrases to {path} ({summary})")

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from voicereward import corpora
+from voicereward.files import write_atomic
 from voicereward.sentiment import (
     HEAD_CLASSES,
     HEAD_PATH,
@@ -651,8 +652,5 @@ def train(
         "versions": {"torch": torch.__version__, "transformers": transformers.__version__},
     }
     save_head(weight, bias, head_path)
-    meta_path = corpora.write_atomic(
-        head_path.with_suffix(".json"), json.dumps(meta, indent=1) + "\n"
-    )
-    meta_path.chmod(0o644)  # the temporary file's 0600 would stick; these are package data
+    write_atomic(head_path.with_suffix(".json"), json.dumps(meta, indent=1) + "\n")
     return meta
