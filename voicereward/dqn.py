@@ -217,12 +217,17 @@ def per_state_accuracy(
     q_network: QNetwork, bank: ImageBank, task: TableTaskConfig
 ) -> dict[str, float]:
     """For each state, the share of its images where the greedy action is the optimal one."""
-    actions = greedy_actions(q_network, bank.images)
-    accuracy = {}
-    for state_index, name in enumerate(STATES):
-        chosen = actions[bank.labels == state_index]
-        accuracy[name] = float(np.mean(chosen == optimal_action(state_index, task)))
-    return accuracy
+    return accuracy_of_actions(greedy_actions(q_network, bank.images), bank.labels, task)
+
+
+def accuracy_of_actions(
+    actions: np.ndarray, labels: np.ndarray, task: TableTaskConfig
+) -> dict[str, float]:
+    """For each state, the share of ``actions`` (one per image of that state) that are optimal."""
+    return {
+        name: float(np.mean(actions[labels == state_index] == optimal_action(state_index, task)))
+        for state_index, name in enumerate(STATES)
+    }
 
 
 def is_converged(accuracy: dict[str, float], threshold: float) -> bool:

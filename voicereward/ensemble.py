@@ -51,10 +51,11 @@ from voicereward.dqn import (
     DQNConfig,
     QNetwork,
     TrainResult,
+    accuracy_of_actions,
     is_converged,
     make_optimizer,
 )
-from voicereward.env import TableTaskConfig, load_images, optimal_action, transition
+from voicereward.env import TableTaskConfig, load_images, transition
 from voicereward.errors import UserError
 from voicereward.feedback import FeedbackTrainer
 from voicereward.images import STATES, TableImages
@@ -196,10 +197,7 @@ def held_out_accuracy(
     """
     with torch.no_grad():
         actions = network.q_values(test_inputs).argmax(dim=1).numpy()
-    return {
-        name: float(np.mean(actions[labels == i] == optimal_action(i, task)))
-        for i, name in enumerate(STATES)
-    }
+    return accuracy_of_actions(actions, labels, task)
 
 
 def _leaf_layers(network: nn.Module) -> list[tuple[str, nn.Module]]:

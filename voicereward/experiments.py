@@ -49,6 +49,7 @@ from voicereward.dqn import OPTIMIZERS, DQNConfig
 from voicereward.errors import UserError
 from voicereward.experiment_store import ResultStore, RunRecord
 from voicereward.feedback import FEEDBACK_KINDS, TRAINER_KINDS, FeedbackTrainer
+from voicereward.files import write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -374,10 +375,7 @@ def _clip_values(
 
 
 def _write_json_atomic(path: Path, payload: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_suffix(".tmp")
-    temporary.write_text(json.dumps(payload, indent=1, sort_keys=True))
-    os.replace(temporary, path)
+    write_atomic(path, json.dumps(payload, indent=1, sort_keys=True))
 
 
 # --- one batch: what a worker does -----------------------------------------------------------
