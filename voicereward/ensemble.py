@@ -136,15 +136,45 @@ class StackedQNetworks:
         with torch.no_grad():
             torch._foreach_copy_(self.parameters(), [t.detach() for t in other.parameters()])
 
+    def first_layer_patches(self, inputs: torch.Tensor) -> torch.Tensor:
+        """The first convolution's unfolded input patches of ``inputs`` ``(N, C, H, W)``.
+
+        The inputs are a fixed image bank, so the trainer unfolds every image once and then
+        only gathers rows: unfolding was the largest cost of a training step.
+        """
+        _, module, _ = self.layers[0]
+        if not isinstance(module, nn.Conv2d):
+            raise UserError("the first layer of the network is not a convolution")
+        return _unfold(inputs, module)
+
     def q_values(self, inputs: torch.Tensor) -> torch.Tensor:
         """Member ``k``'s Q-values of ``inputs[k]``: preprocessed ``(K, C, H, W)`` -> ``(K, A)``."""
+        return self._forward(inputs, None, tuple(inputs.shape[2:]))
+
+    def q_values_of_patches(
+        self, first_patches: torch.Tensor, image_size: tuple[int, int]
+    ) -> torch.Tensor:
+        """As :meth:`q_values`, from the inputs' :meth:`first_layer_patches` ``(K, ., .)``
+        and the inputs' ``(H, W)``."""
+        return self._forward(None, first_patches, image_size)
+
+    def _forward(
+        self,
+        inputs: torch.Tensor | None,
+        first_patches: torch.Tensor | None,
+        image_size: tuple[int, int],
+    ) -> torch.Tensor:
         k = self.size
-        hidden = inputs
-        for _, module, tensors in self.layers:
+        hidden, size = inputs, image_size
+        for index, (_, module, tensors) in enumerate(self.layers):
             if isinstance(module, nn.Conv2d):
-                hidden = _stacked_conv2d(hidden, tensors[0], tensors[1], module)
+                use_given = index == 0 and first_patches is not None
+                patches = first_patches if use_given else _unfold(hidden, module)
+                hidden, size = _stacked_conv2d(patches, size, tensors[0], tensors[1], module)
             elif isinstance(module, _CHANNELWISE):
                 hidden = module(hidden)
+                if isinstance(module, nn.MaxPool2d | nn.AvgPool2d):
+                    size = tuple(hidden.shape[2:])
             elif isinstance(module, nn.Flatten):
                 hidden = hidden.reshape(k, 1, -1)  # each member's (C, H, W) in nn.Flatten order
             else:
@@ -167,24 +197,32 @@ class StackedQNetworks:
         return network
 
 
-def _stacked_conv2d(
-    inputs: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, like: nn.Conv2d
-) -> torch.Tensor:
-    """Member ``k``'s convolution of ``inputs[k]``, as one batched product over unfolded
-    patches (im2col): ``(K, C, H, W)`` -> ``(K, out, H', W')``."""
-    k, _, height, width = inputs.shape
-    out = like.out_channels
-    patches = F.unfold(
+def _unfold(inputs: torch.Tensor, like: nn.Conv2d) -> torch.Tensor:
+    """im2col: ``(N, C, H, W)`` -> ``(N, C * kh * kw, H' * W')`` patches for ``like``."""
+    return F.unfold(
         inputs, like.kernel_size, dilation=like.dilation, padding=like.padding, stride=like.stride
     )
+
+
+def _stacked_conv2d(
+    patches: torch.Tensor,
+    image_size: tuple[int, int],
+    weight: torch.Tensor,
+    bias: torch.Tensor,
+    like: nn.Conv2d,
+) -> tuple[torch.Tensor, tuple[int, int]]:
+    """Member ``k``'s convolution of its input, as one batched product over the input's
+    unfolded ``patches`` (im2col) ``(K, C * kh * kw, H' * W')``; the input is ``image_size``
+    ``(H, W)``. Returns ``(K, out, H', W')`` and ``(H', W')``."""
+    k, out = patches.shape[0], like.out_channels
     outputs = torch.baddbmm(bias.view(k, out, 1), weight.view(k, out, -1), patches)
-    sizes = [
+    sizes = tuple(
         (size + 2 * pad - dil * (kernel - 1) - 1) // stride + 1
         for size, pad, dil, kernel, stride in zip(
-            (height, width), like.padding, like.dilation, like.kernel_size, like.stride, strict=True
+            image_size, like.padding, like.dilation, like.kernel_size, like.stride, strict=True
         )
-    ]
-    return outputs.view(k, out, *sizes)
+    )
+    return outputs.view(k, out, *sizes), sizes
 
 
 def held_out_accuracy(
@@ -284,6 +322,8 @@ def train_ensemble(
     target = online.clone()
     optimizer = make_optimizer(first.optimizer, online.parameters(), first.learning_rate)
     inputs = members[0].preprocess(torch.from_numpy(np.array(bank.images)))
+    patches = online.first_layer_patches(inputs)  # one row per bank image
+    image_size = tuple(inputs.shape[2:])
     state_levels = np.array(task.state_levels)
     action_levels = np.array(task.action_levels)
     level_to_state = {level: i for i, level in enumerate(task.state_levels)}
@@ -293,6 +333,7 @@ def train_ensemble(
     obs = np.zeros(size, dtype=np.int64)
     for k, stream in enumerate(streams):
         state[k], obs[k] = stream.reset()
+    obs_patches = torch.index_select(patches, 0, torch.from_numpy(obs))
     step_in_episode = np.zeros(size, dtype=np.int64)
     episode = np.zeros(size, dtype=np.int64)
     episodes_total = np.array([c.episodes for c in configs])
@@ -311,7 +352,7 @@ def train_ensemble(
     try:
         while active.any():
             # 1. every run's Q-values of its own image; epsilon-greedy with its own generator
-            q_values = online.q_values(inputs[torch.from_numpy(obs)])
+            q_values = online.q_values_of_patches(obs_patches, image_size)
             greedy = q_values.detach().argmax(dim=1).numpy()
             actions = greedy.copy()
             for k in np.flatnonzero(active):
@@ -339,7 +380,8 @@ def train_ensemble(
             # 4-5. TD targets and one gradient step for every run (finished runs masked out)
             reward_tensor = torch.from_numpy(rewards).float()
             with torch.no_grad():
-                next_q = target.q_values(inputs[torch.from_numpy(next_obs)]).max(dim=1).values
+                next_patches = torch.index_select(patches, 0, torch.from_numpy(next_obs))
+                next_q = target.q_values_of_patches(next_patches, image_size).max(dim=1).values
             targets = torch.where(
                 torch.from_numpy(terminated), reward_tensor, reward_tensor + first.gamma * next_q
             )
@@ -360,7 +402,7 @@ def train_ensemble(
             # episode ends: record the loss, reset, or freeze a run that is done
             truncated = ~terminated & (step_in_episode >= task.max_steps)
             ended = active & (terminated | truncated)
-            state, obs = next_state, next_obs
+            state, obs, obs_patches = next_state, next_obs, next_patches
             for k in np.flatnonzero(ended):
                 losses[k][episode[k]] = loss_sum[k] / step_in_episode[k]
                 loss_sum[k], step_in_episode[k] = 0.0, 0
@@ -370,6 +412,9 @@ def train_ensemble(
                     finished[k] = online.member(int(k))
                 else:
                     state[k], obs[k] = streams[k].reset()
+            restarted = np.flatnonzero(ended & active)
+            if restarted.size:  # their new first images
+                obs_patches[restarted] = patches[torch.from_numpy(obs[restarted])]
             if on_episodes is not None and ended.any():
                 on_episodes(int(ended.sum()))
         seconds = (time.perf_counter() - start) / size
