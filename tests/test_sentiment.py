@@ -35,6 +35,13 @@ def test_clear_criticism_scores_strongly_negative(minilm, text):
     assert minilm.score(text) < -0.5
 
 
+@pytest.mark.parametrize("text", ["No", "Never"])
+def test_a_bare_refusal_scores_negative(minilm, text):
+    # Only negation cues and nothing to negate: scored as the word itself, not as a negation
+    # of an empty phrase (which scored "No" +0.03).
+    assert minilm.score(text) < -0.3
+
+
 @pytest.mark.parametrize(
     "text", ["Pick up the cup", "Put the box on the table", "Where is the ball", "Open the door"]
 )
@@ -111,7 +118,8 @@ def test_unknown_option_is_a_user_error():
         ("That's not right", (True, "that is right")),
         ("Couldn't be better", (True, "could be better")),
         ("Can't complain", (True, "can complain")),
-        ("No no no", (True, "")),
+        ("No no no", (False, "no no no")),  # only cues: a refusal, nothing to negate
+        ("No, not that", (True, "that")),
         ("Nothing wrong with that", (True, "wrong with that")),
         ("Well done", (False, "well done")),
         ("Note the knot", (False, "note the knot")),

@@ -267,11 +267,14 @@ def split_negation(text: str) -> tuple[bool, str]:
     (True, 'that is right')
     >>> split_negation("Couldn't be better")
     (True, 'could be better')
+    >>> split_negation("No no no")
+    (False, 'no no no')
     """
     from voicereward.corpora import normalize
 
+    words = normalize(text).split()
     negated, kept = False, []
-    for word in normalize(text).split():
+    for word in words:
         if word in NEGATION_CUES:
             negated = True
         elif word.endswith("nt") and word[:-2] in _NT_STEMS:
@@ -279,6 +282,8 @@ def split_negation(text: str) -> tuple[bool, str]:
             kept.append(_NT_STEMS[word[:-2]])
         else:
             kept.append(word)
+    if not kept:  # "No", "No no no": a refusal in itself, with nothing in its scope to negate
+        return False, " ".join(words)
     return negated, " ".join(kept)
 
 
