@@ -113,3 +113,15 @@ def test_vocabulary_preference_picks_a_close_phrase_only():
     assert chooser._choose([("Well done!", -0.5), ("Fine.", -0.1)]) == ("Well done!", -0.5)
     chooser.prefer_vocabulary = None
     assert chooser._choose([("I'm", -0.9), ("Fine.", -1.0)]) == ("I'm", -0.9)
+
+
+def test_closed_vocabulary_snaps_a_mishearing_and_leaves_far_speech():
+    snapping = load_engine("whisper", snap_vocabulary=0.3)
+    # tiny.en hears espeak's "Strict" as "Tricked" (0.17 apart in phonemes).
+    assert snapping.transcribe(synthesize("Strict", "en-us"), SAMPLE_RATE).text == "Strict"
+    far = snapping.transcribe(synthesize("Turn on the light", "en-gb"), SAMPLE_RATE)
+    assert normalize_text(far.text) == "turn on the light"
+    with pytest.raises(ASRError, match="snap_vocabulary"):
+        load_engine("whisper", snap_vocabulary=1.5)
+    with pytest.raises(ASRError, match="needs a vocabulary"):
+        load_engine("whisper", vocabulary=None, snap_vocabulary=0.3)

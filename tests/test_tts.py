@@ -14,6 +14,7 @@ from voicereward.tts import (
     SpokenPhrase,
     TTSError,
     condition_name,
+    phonemes,
     synthesize,
     write_synthesized_set,
 )
@@ -109,3 +110,12 @@ def test_synthesized_set_is_byte_for_byte_reproducible(tmp_path):
     for name in ("first", "second"):
         write_synthesized_set(phrases, tmp_path / name, voices=("en-us+f3",), snrs_db=(None, 5))
     assert _tree_digest(tmp_path / "first") == _tree_digest(tmp_path / "second")
+
+
+def test_phonemes_are_espeaks_ipa_pronunciation():
+    assert phonemes("Stunning") == "stˈʌnɪŋ"
+    assert phonemes("Well done. Try again!").count(" ") >= 3  # words and clauses kept apart
+    assert phonemes("   ") == ""
+    assert phonemes("Stunning", "en-gb") != ""
+    with pytest.raises(TTSError, match="no voice"):
+        phonemes("Stunning", "xx-nowhere")

@@ -50,6 +50,7 @@ CLEAN = "clean"
 # espeak-ng C API constants (speak_lib.h).
 _AUDIO_OUTPUT_SYNCHRONOUS = 2
 _ESPEAK_CHARS_UTF8 = 1
+_ESPEAK_PHONEMES_IPA = 2
 _ESPEAK_RATE = 1
 _ESPEAK_PITCH = 3
 _EE_OK = 0
@@ -99,8 +100,6 @@ class _Espeak:
     def speak(self, text: str, voice: str, rate: int, pitch: int) -> tuple[np.ndarray, int]:
         """Speak ``text``; returns int16 samples and their sample rate."""
         encoded = text.encode("utf-8") + b"\0"
-        language, plus, variant = voice.partition("+")
-        espeak_voice = _VOICE_ALIASES.get(language.lower(), language) + plus + variant
         with self._lock:
             lib = ctypes.CDLL(self._library_path)
             try:
@@ -110,11 +109,7 @@ class _Espeak:
                 if sample_rate <= 0:
                     raise TTSError(f"espeak-ng failed to initialise with {self._data_path!r}")
                 lib.espeak_SetSynthCallback(self._callback)
-                if lib.espeak_SetVoiceByName(ctypes.c_char_p(espeak_voice.encode())) != _EE_OK:
-                    raise TTSError(
-                        f"espeak-ng has no voice {voice!r}: use a language such as en-us, "
-                        "en-gb, en-gb-scotland or ko, optionally with a variant such as +f3"
-                    )
+                self._set_voice(lib, voice)
                 lib.espeak_SetParameter(_ESPEAK_RATE, rate, 0)
                 lib.espeak_SetParameter(_ESPEAK_PITCH, pitch, 0)
                 self._chunks = []
@@ -130,6 +125,45 @@ class _Espeak:
             raise TTSError(f"espeak-ng could not speak {text!r} (status {status})")
         pcm = np.concatenate(chunks) if chunks else np.zeros(0, dtype=np.int16)
         return pcm, sample_rate
+
+    def phonemes(self, text: str, voice: str) -> str:
+        """The IPA phonemes espeak-ng would speak for ``text`` (clauses joined by spaces)."""
+        buffer = ctypes.create_string_buffer(text.encode("utf-8") + b"\0")
+        with self._lock:
+            lib = ctypes.CDLL(self._library_path)
+            try:
+                if lib.espeak_Initialize(_AUDIO_OUTPUT_SYNCHRONOUS, 0, self._data_path, 0) <= 0:
+                    raise TTSError(f"espeak-ng failed to initialise with {self._data_path!r}")
+                self._set_voice(lib, voice)
+                lib.espeak_TextToPhonemes.restype = ctypes.c_char_p
+                lib.espeak_TextToPhonemes.argtypes = [
+                    ctypes.POINTER(ctypes.c_void_p),
+                    ctypes.c_int,
+                    ctypes.c_int,
+                ]
+                # espeak-ng converts one clause per call and advances the pointer to the next.
+                position = ctypes.c_void_p(ctypes.addressof(buffer))
+                clauses = []
+                while position.value:
+                    clause = lib.espeak_TextToPhonemes(
+                        ctypes.byref(position), _ESPEAK_CHARS_UTF8, _ESPEAK_PHONEMES_IPA
+                    )
+                    if clause:
+                        clauses.append(clause.decode("utf-8"))
+            finally:
+                lib.espeak_Terminate()
+                _ctypes.dlclose(lib._handle)
+        return " ".join(clause.strip() for clause in clauses if clause.strip())
+
+    @staticmethod
+    def _set_voice(lib: ctypes.CDLL, voice: str) -> None:
+        language, plus, variant = voice.partition("+")
+        espeak_voice = _VOICE_ALIASES.get(language.lower(), language) + plus + variant
+        if lib.espeak_SetVoiceByName(ctypes.c_char_p(espeak_voice.encode())) != _EE_OK:
+            raise TTSError(
+                f"espeak-ng has no voice {voice!r}: use a language such as en-us, "
+                "en-gb, en-gb-scotland or ko, optionally with a variant such as +f3"
+            )
 
 
 _engine: _Espeak | None = None
@@ -169,6 +203,18 @@ def synthesize(
     pcm, espeak_rate = _espeak().speak(text, voice, rate, pitch)
     audio = resample(pcm.astype(np.float32) / 32768.0, espeak_rate, SAMPLE_RATE)
     return trim_silence(audio)
+
+
+def phonemes(text: str, voice: str = "en-us") -> str:
+    """How espeak-ng would pronounce ``text``, in IPA (``"Stunning"`` -> ``"stˈʌnɪŋ"``).
+
+    Used to compare transcripts by sound rather than spelling. Words are separated by spaces.
+
+    :raises TTSError: for an unknown voice.
+    """
+    if not text.strip():
+        return ""
+    return _espeak().phonemes(text, voice)
 
 
 def condition_name(snr_db: float | None) -> str:

@@ -37,6 +37,7 @@ from voicereward.asr.base import (
     resolve_vocabulary,
 )
 from voicereward.asr.models import resolve_whisper_model
+from voicereward.asr.snap import PhraseSnapper
 from voicereward.asr.text import normalize_text
 from voicereward.audio import pad_silence
 from voicereward.enhance import get_enhancer
@@ -67,6 +68,11 @@ class WhisperEngine(ASREngine):
     :param prefer_vocabulary: log-probability margin (per token) within which a beam
         hypothesis that is exactly a ``vocabulary`` phrase wins over the top hypothesis;
         ``None`` keeps the top one. Speech far from every phrase is still transcribed freely.
+    :param snap_vocabulary: closed-vocabulary mode: a transcript that is not a ``vocabulary``
+        phrase becomes the phrase that sounds nearest to any beam hypothesis, when their
+        normalised phoneme distance is at most this (0-1; see
+        :class:`voicereward.asr.snap.PhraseSnapper`). ``None`` (default): off, because it
+        pulls speech outside the list onto a phrase.
     :param language: spoken language code (ignored by English-only models).
     :param max_new_tokens: cap on generated tokens, which stops runaway repetitions.
     :param no_repeat_ngram_size: forbid repeating any token n-gram of this size (0: off).
@@ -89,6 +95,7 @@ class WhisperEngine(ASREngine):
         vocabulary: Sequence[str] | str | None = DATASET_VOCABULARY,
         hint: str | None = None,
         prefer_vocabulary: float | None = 1.0,
+        snap_vocabulary: float | None = None,
         language: str = "en",
         max_new_tokens: int = 32,
         no_repeat_ngram_size: int = 3,
@@ -134,6 +141,13 @@ class WhisperEngine(ASREngine):
         self.hint_tokens = self._hint_tokens(phrases, hint)
         self.prefer_vocabulary = prefer_vocabulary
         self._vocabulary = {normalize_text(phrase) for phrase in phrases}
+        self._snapper = None
+        if snap_vocabulary is not None:
+            if not phrases:
+                raise ASRError("snap_vocabulary needs a vocabulary (a phrase list or 'dataset')")
+            if not 0.0 <= snap_vocabulary <= 1.0:
+                raise ASRError(f"snap_vocabulary must be within 0-1, got {snap_vocabulary}")
+            self._snapper = PhraseSnapper(phrases, snap_vocabulary)
 
     def _hint_tokens(self, phrases: Sequence[str], style: str | None) -> list[int]:
         """The vocabulary as previous-text tokens in the given ``hint`` style."""
@@ -164,7 +178,7 @@ class WhisperEngine(ASREngine):
             encoded,
             [prompt],
             beam_size=self.beam_size,
-            num_hypotheses=self.beam_size if self.prefer_vocabulary is not None else 1,
+            num_hypotheses=self.beam_size if self._uses_n_best else 1,
             max_length=len(prompt) + self.max_new_tokens,
             no_repeat_ngram_size=self.no_repeat_ngram_size,
             return_scores=True,
@@ -177,7 +191,13 @@ class WhisperEngine(ASREngine):
             for ids, score in zip(result.sequences_ids, result.scores, strict=True)
         ]
         text, score = self._choose(hypotheses)
+        if self._snapper is not None and normalize_text(text) not in self._vocabulary:
+            text = self._snapper.snap(h for h, _ in hypotheses if h) or text
         return Recognition(text, math.exp(score) if text else None)
+
+    @property
+    def _uses_n_best(self) -> bool:
+        return self.prefer_vocabulary is not None or self._snapper is not None
 
     def _choose(self, hypotheses: list[tuple[str, float]]) -> tuple[str, float]:
         """The top hypothesis, or a vocabulary phrase scoring within the margin of it."""
