@@ -465,6 +465,25 @@ _asr_option = click.option(
     show_default=True,
     help="ASR engine: whisper, vosk or pocketsphinx.",
 )
+_snap_option = click.option(
+    "--snap-vocabulary",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Closed vocabulary (whisper only): a transcript that is not a dataset phrase becomes "
+    "the phrase that sounds nearest, when within this phoneme distance (0-1, e.g. 0.3). Off "
+    "by default: it also pulls other speech onto the phrases.",
+)
+
+
+def _asr_options(asr_engine: str, snap_vocabulary: float | None) -> dict:
+    """The ASR engine options the shared command-line flags ask for."""
+    if snap_vocabulary is None:
+        return {}
+    if asr_engine != "whisper":
+        raise click.BadParameter("only the whisper engine snaps", param_hint="--snap-vocabulary")
+    return {"snap_vocabulary": snap_vocabulary}
+
+
 _sentiment_option = click.option(
     "--sentiment-model",
     default=None,
@@ -476,6 +495,7 @@ _sentiment_option = click.option(
 @main.command("reward")
 @click.argument("files", nargs=-1, required=True, type=click.Path())
 @_asr_option
+@_snap_option
 @_sentiment_option
 @click.option("--scale", default=1.0, show_default=True, help="Multiplier on the score.")
 @click.option(
@@ -489,6 +509,7 @@ _sentiment_option = click.option(
 def reward_command(
     files: tuple[str, ...],
     asr_engine: str,
+    snap_vocabulary: float | None,
     sentiment_model: str | None,
     scale: float,
     min_confidence: float | None,
@@ -500,7 +521,11 @@ def reward_command(
     from voicereward.reward import VoiceFeedback
 
     feedback = VoiceFeedback(
-        asr_engine, sentiment_model, scale=scale, min_confidence=min_confidence
+        asr_engine,
+        sentiment_model,
+        scale=scale,
+        min_confidence=min_confidence,
+        asr_options=_asr_options(asr_engine, snap_vocabulary),
     )
     for path in files:
         result = feedback(path)
@@ -536,6 +561,7 @@ def reward_command(
     help="Noise conditions of the synthesized set: 'clean' or an SNR in dB (repeatable).",
 )
 @_asr_option
+@_snap_option
 @_sentiment_option
 @click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
@@ -546,6 +572,7 @@ def eval_command(
     voices: str | None,
     snrs: tuple[str, ...],
     asr_engine: str,
+    snap_vocabulary: float | None,
     sentiment_model: str | None,
     runs: int,
     as_json: bool,
@@ -564,7 +591,9 @@ def eval_command(
         snrs_db = [None if s == "clean" else float(s) for s in snrs]
     except ValueError as exc:
         raise click.BadParameter(f"--snr takes 'clean' or a number of dB ({exc})") from exc
-    feedback = VoiceFeedback(asr_engine, sentiment_model)
+    feedback = VoiceFeedback(
+        asr_engine, sentiment_model, asr_options=_asr_options(asr_engine, snap_vocabulary)
+    )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
         if manifest:
             clips = evaluation.read_manifest(manifest)

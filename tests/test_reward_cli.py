@@ -1,0 +1,84 @@
+"""The ``voicereward reward`` and ``voicereward eval`` commands, on files from ``synth``."""
+
+import csv
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from voicereward.cli import main
+
+DATASET_HEADER = "id,text,label,source,source_score,rule\n"
+
+
+@pytest.fixture(scope="module")
+def synthesized(tmp_path_factory):
+    """Two dataset phrases spoken by one voice, as ``voicereward synth`` writes them."""
+    folder = tmp_path_factory.mktemp("synth")
+    dataset = folder / "phrases.csv"
+    dataset.write_text(
+        DATASET_HEADER + "pos-01,Well done,1,test,,x\nneg-01,Try again,-1,test,,x\n",
+        encoding="utf-8",
+    )
+    out = folder / "set"
+    args = ["synth", "--out", str(out), "--voices", "en-us", "--snr", "clean"]
+    result = CliRunner().invoke(main, [*args, "--dataset", str(dataset)])
+    assert result.exit_code == 0, result.output
+    manifest = out / "manifest.csv"
+    with open(manifest, newline="", encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    return manifest, {row["text"]: out / row["path"] for row in rows}
+
+
+def _json_lines(output: str) -> list[dict]:
+    """The JSON records of ``reward --json`` (model-loading messages share the output here)."""
+    return [
+        json.loads(line[line.index('{"path"') :])
+        for line in output.splitlines()
+        if '{"path"' in line
+    ]
+
+
+def test_reward_json_gives_one_record_per_file(synthesized):
+    _manifest, files = synthesized
+    paths = [str(files["Well done"]), str(files["Try again"])]
+    result = CliRunner().invoke(main, ["reward", "--json", *paths])
+    assert result.exit_code == 0, result.output
+    records = _json_lines(result.output)
+    assert [r["path"] for r in records] == paths
+    assert records[0]["text"].lower().startswith("well done") and records[0]["reward"] > 0
+    assert records[1]["reward"] < 0
+    assert {"score", "reason"} <= set(records[0])
+
+
+def test_reward_of_a_file_that_is_not_audio_is_none_with_a_reason(tmp_path):
+    text = tmp_path / "notes.wav"
+    text.write_text("not audio", encoding="utf-8")
+    result = CliRunner().invoke(main, ["reward", "--json", str(text)])
+    assert result.exit_code == 0, result.output
+    [record] = _json_lines(result.output)
+    assert record["reward"] is None and record["text"] == "" and record["reason"]
+
+
+def test_snap_vocabulary_flag(synthesized):
+    _manifest, files = synthesized
+    runner = CliRunner()
+    snapped = runner.invoke(main, ["reward", "--snap-vocabulary", "0.3", str(files["Well done"])])
+    assert snapped.exit_code == 0, snapped.output
+    assert "well done" in snapped.output.lower()
+    other_engine = runner.invoke(
+        main, ["reward", "--asr", "vosk", "--snap-vocabulary", "0.3", str(files["Well done"])]
+    )
+    assert other_engine.exit_code == 2 and "only the whisper engine" in other_engine.output
+    out_of_range = runner.invoke(main, ["reward", "--snap-vocabulary", "2", "x.wav"])
+    assert out_of_range.exit_code == 2
+
+
+def test_eval_on_a_manifest_prints_the_figures(synthesized):
+    manifest, _files = synthesized
+    result = CliRunner().invoke(main, ["eval", "--manifest", str(manifest), "--json"])
+    assert result.exit_code == 0, result.output
+    figures = json.loads(result.output[result.output.index("{") :])
+    assert figures["n"] == 2 and figures["sentiment_rate"] == 1.0
+    for key in ("asr_sentence_rate", "end_to_end_sign_rate", "none_rate", "by_condition"):
+        assert key in figures
