@@ -22,6 +22,7 @@ from voicereward.experiment_report import (
     claim_verdict,
     compare_consec,
     consec_vs_baseline,
+    converged_at_thresholds,
     paper_converged,
     summarise,
     wilson_interval,
@@ -251,6 +252,17 @@ def test_the_report_writes_tables_figures_and_per_run_json(tmp_path):
         "ci95": None,
         "paper_rate": 0.8,
     }
+
+
+def test_threshold_sensitivity_counts_runs_by_their_worst_state(tmp_path):
+    runs = [record("sgd", "none", seed) for seed in range(3)]
+    for run, worst in zip(runs, (0.82, 0.93, 0.99), strict=True):
+        run.summary["per_state_accuracy"] = {"keep": 1.0, "up": worst}
+    counts = converged_at_thresholds(runs, thresholds=(0.8, 0.9, 0.95, 0.99))
+    assert counts == {("sgd", "none"): [3, 2, 1, 1]}
+    text = write_report(runs, tmp_path, {"trainer": "oracle"}).read_text()
+    assert "## Sensitivity to the convergence threshold" in text
+    assert "| sgd Baseline | 3 | 3 | 2 | 2 | 1 | 1 |" in text  # 80, 85, 90, 95, 99%
 
 
 # --- the command and the Ray backend ------------------------------------------------------------

@@ -864,11 +864,23 @@ def experiment_command(
         keys, computed = result.keys, result.computed
     records = store.get(keys)
     seconds = time.perf_counter() - started
+    if report_only:
+        trained = sum(r.summary.get("seconds", 0.0) for r in records)
+        how = (
+            f"none: rebuilt from the store with --report-only; the stored runs' training took "
+            f"{trained / 60:.0f} min summed over runs (each run's share of its batch's wall "
+            "time; parallel workers overlap)"
+        )
+    else:
+        how = (
+            f"{computed} in {seconds:.0f} s (load average "
+            f"{', '.join(f'{x:.1f}' for x in os.getloadavg())} at the end, "
+            f"{os.cpu_count()} cores)"
+        )
     context = {
         "grid": f"{len(specs)} runs: {runs} per setting, {episodes} episodes each",
         "trainer": trainer,
-        "runs trained by this command": f"{computed} in {seconds:.0f} s (load average "
-        f"{', '.join(f'{x:.1f}' for x in os.getloadavg())} at the end, {os.cpu_count()} cores)",
+        "runs trained by this command": how,
         "hyperparameters": "Table 3 defaults of voicereward.dqn.DQNConfig",
         "threshold": base.convergence_threshold,
     }
@@ -885,5 +897,11 @@ def experiment_command(
             f"({cell.rate:.0%}, 95% CI {low:.0%}-{high:.0%}; paper {paper})"
         )
     if len(records) < len(specs):
-        click.echo(f"{len(specs) - len(records)} runs of this grid are not stored yet")
+        hint = (
+            " (voice-trainer runs are keyed by the clip values in the clip cache: use the "
+            "VOICEREWARD_CACHE of the training)"
+            if report_only and trainer == "voice"
+            else ""
+        )
+        click.echo(f"{len(specs) - len(records)} runs of this grid are not stored yet{hint}")
     click.echo(f"wrote {report}")

@@ -128,6 +128,24 @@ def summarise(records: Sequence[RunRecord]) -> list[SettingSummary]:
     return summaries
 
 
+SENSITIVITY_THRESHOLDS = (0.80, 0.85, 0.90, 0.95, 0.99)
+"""Convergence thresholds of the report's sensitivity table (the definition's 95% among them)."""
+
+
+def converged_at_thresholds(
+    records: Sequence[RunRecord], thresholds: Sequence[float] = SENSITIVITY_THRESHOLDS
+) -> dict[tuple[str, str], list[int]]:
+    """Per setting, how many runs would count as converged at each threshold: the worst
+    state's held-out accuracy of each run compared with the threshold, nothing retrained."""
+    counts: dict[tuple[str, str], list[int]] = {}
+    for record in records:
+        worst = min(record.summary["per_state_accuracy"].values())
+        row = counts.setdefault((record.optimizer, record.feedback), [0] * len(thresholds))
+        for index, threshold in enumerate(thresholds):
+            row[index] += worst >= threshold
+    return counts
+
+
 def compare_consec(summaries: Sequence[SettingSummary]) -> list[dict[str, Any]]:
     """Per optimizer with both settings: Consec-VF vs baseline, ours and the paper's."""
     cells = {(s.optimizer, s.feedback): s for s in summaries}
@@ -339,6 +357,7 @@ def write_report(
         (out_dir / "runs" / name).write_text(json.dumps(record.to_json(), indent=1) + "\n")
     summaries = summarise(records)
     comparisons = compare_consec(summaries)
+    sensitivity = converged_at_thresholds(records)
     (out_dir / "settings.json").write_text(json.dumps(settings_json(summaries), indent=1) + "\n")
     figures = plot_losses(records, out_dir) if records else []
     code = sorted({r.code_fingerprint[:12] for r in records})
@@ -382,6 +401,20 @@ def write_report(
         "## The paper's claim",
         "",
         f'"Consec-VF beats the baseline for every optimizer": {claim_verdict(comparisons)}.',
+        "",
+        "## Sensitivity to the convergence threshold",
+        "",
+        "Runs that would count as converged if the threshold (share of each state's held-out "
+        "images with the optimal action) were another value; same trained networks.",
+        "",
+        "| Setting | runs | " + " | ".join(f"{t:.0%}" for t in SENSITIVITY_THRESHOLDS) + " |",
+        "|---|---|" + "---|" * len(SENSITIVITY_THRESHOLDS),
+        *[
+            f"| {s.optimizer} {FEEDBACK_NAMES.get(s.feedback, s.feedback)} | {s.runs} | "
+            + " | ".join(str(n) for n in sensitivity[(s.optimizer, s.feedback)])
+            + " |"
+            for s in summaries
+        ],
         "",
         "## Per-state held-out accuracy (mean over runs) and feedback",
         "",
