@@ -669,6 +669,7 @@ def eval_command(
     "feedback or skip).",
 )
 @_asr_option
+@_snap_option
 @_sentiment_option
 @friendly_errors
 def live_command(
@@ -682,6 +683,7 @@ def live_command(
     image_folder: str | None,
     wait_seconds: float,
     asr_engine: str,
+    snap_vocabulary: float | None,
     sentiment_model: str | None,
 ) -> None:
     """Train the table-balancing DQN by talking to it, in a local web page.
@@ -710,7 +712,9 @@ def live_command(
     # refuse contradicting settings before the models take seconds to load
     resolve_config(SessionRecord(session_dir).load_config(), overrides)
     click.echo("loading the speech and sentiment models...", err=True)
-    listener = VoiceFeedback(asr_engine, sentiment_model)
+    listener = VoiceFeedback(
+        asr_engine, sentiment_model, asr_options=_asr_options(asr_engine, snap_vocabulary)
+    )
     session = LiveSession(session_dir, listener, overrides, LiveOptions(wait_seconds=wait_seconds))
     counters = session.counters
     if session.resumed:
