@@ -59,15 +59,27 @@ def test_batched_runs_equal_sequential_runs(optimizer):
         assert together.converged == alone.converged
 
 
-def test_runs_of_different_lengths_stop_at_their_own_episode_count():
+@pytest.mark.parametrize("optimizer", OPTIMIZERS)
+def test_runs_of_different_lengths_stop_at_their_own_episode_count(optimizer):
+    # Once the short runs are done the stacks are compacted to the long ones (with their
+    # optimizer state): the long runs must still equal their sequential selves.
+    lengths = [(0, 15, "none"), (1, 40, "consec"), (2, 15, "none"), (3, 25, "none")]
+    schedule = {"voice_feedbacks": 12}
     configs = [
-        DQNConfig(episodes=n, optimizer="adam", seed=s, task=TASK) for s, n in [(0, 15), (1, 40)]
+        DQNConfig(episodes=n, optimizer=optimizer, feedback=f, seed=s, task=TASK, **schedule)
+        for s, n, f in lengths
     ]
-    short, long = train_ensemble(configs, images=IMAGES)
-    assert len(short.episode_losses) == 15 and len(long.episode_losses) == 40
-    alone = train(configs[0], images=IMAGES)
-    assert short.steps == alone.steps
-    np.testing.assert_allclose(short.episode_losses, alone.episode_losses, atol=1e-4)
+    batched = train_ensemble(configs, [trainer_for(c) for c in configs], IMAGES)
+    assert [len(r.episode_losses) for r in batched] == [15, 40, 15, 25]
+    for config, together in zip(configs, batched, strict=True):
+        alone = train(config, trainer_for(config), images=IMAGES)
+        assert together.steps == alone.steps
+        assert together.feedback_values == alone.feedback_values
+        np.testing.assert_allclose(together.episode_losses, alone.episode_losses, atol=1e-4)
+        for name, weight in alone.q_network.state_dict().items():
+            torch.testing.assert_close(
+                together.q_network.state_dict()[name], weight, atol=1e-4, rtol=1e-3
+            )
 
 
 def test_stacked_networks_give_each_member_its_own_q_values():

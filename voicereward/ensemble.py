@@ -17,7 +17,9 @@ that size torch spends its time dispatching tiny operations, not computing. This
 - **Lockstep in transitions**: at tick ``i`` every unfinished run makes its ``i``-th
   transition. So all runs share the step counter that drives the target-network sync (every
   5 steps) and the optimizers' step counts, as they would one by one. A run that has finished
-  its episodes is frozen (its weights copied out) and its slice is left idle.
+  its episodes is frozen (its weights copied out) and its slice is left idle; once half the
+  slices are idle, the stacks and the optimizer state are compacted to the unfinished runs
+  (:func:`compact`).
 
 What stays **per run**, exactly as in :func:`voicereward.dqn.train`: the network's initial
 weights (``torch.manual_seed(seed)`` then :class:`~voicereward.dqn.QNetwork`), the
@@ -40,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -130,6 +133,43 @@ class StackedQNetworks:
         copy.size, copy.template = self.size, self.template
         copy.layers = [(n, m, [t.detach().clone() for t in ts]) for n, m, ts in self.layers]
         return copy
+
+    def select(self, members: Sequence[int]) -> StackedQNetworks:
+        """A detached copy holding only ``members`` (positions in this stack), in that order."""
+        copy = object.__new__(StackedQNetworks)
+        copy.size, copy.template = len(members), self.template
+        copy.layers = [
+            (
+                n,
+                m,
+                [take(t.detach()) for t, take in zip(ts, self._takers(m, members), strict=False)],
+            )
+            for n, m, ts in self.layers
+        ]
+        return copy
+
+    def parameter_takers(self, members: Sequence[int]) -> list[Callable[[Any], Any]]:
+        """For each of :meth:`parameters`, a function that keeps ``members``' part of any
+        tensor shaped like that parameter (e.g. an optimizer's moment estimates)."""
+        return [
+            take
+            for _, module, ts in self.layers
+            for take in self._takers(module, members)[: len(ts)]
+        ]
+
+    @staticmethod
+    def _takers(module: nn.Module, members: Sequence[int]) -> list[Callable[[Any], Any]]:
+        index = torch.as_tensor(list(members), dtype=torch.long)
+        if isinstance(module, nn.Conv2d):  # members' output channels side by side on dim 0
+            out = module.out_channels
+            rows = (index[:, None] * out + torch.arange(out)).reshape(-1)
+        else:  # Linear stacks: one member per entry of dim 0
+            rows = index
+
+        def take(tensor: torch.Tensor) -> torch.Tensor:
+            return tensor.index_select(0, rows).clone()
+
+        return [take, take]
 
     def copy_from(self, other: StackedQNetworks) -> None:
         """theta^- <- theta for every member at once."""
@@ -285,6 +325,38 @@ class _RunStreams:
         return greedy_action
 
 
+def compact(
+    online: StackedQNetworks,
+    target: StackedQNetworks,
+    optimizer: torch.optim.Optimizer,
+    keep: Sequence[int],
+    config: DQNConfig,
+) -> tuple[StackedQNetworks, StackedQNetworks, torch.optim.Optimizer]:
+    """The networks and optimizer of the members ``keep`` only, their state carried over.
+
+    Finished runs would otherwise be computed (and masked out) until the last run ends.
+    The optimizers here are elementwise, so each member's state (moments, step count) is its
+    slice of the stacked state; scalar entries such as ``step`` are shared and copied.
+    """
+    new_online = online.select(keep).requires_grad_()
+    new_target = target.select(keep)
+    new_optimizer = make_optimizer(config.optimizer, new_online.parameters(), config.learning_rate)
+    takers = online.parameter_takers(keep)
+    for old, new, take in zip(online.parameters(), new_online.parameters(), takers, strict=True):
+        state = optimizer.state.get(old)
+        if not state:
+            continue
+        new_optimizer.state[new] = {
+            name: (
+                (take(value) if value.shape == old.shape else value.clone())
+                if torch.is_tensor(value)
+                else value
+            )
+            for name, value in state.items()
+        }
+    return new_online, new_target, new_optimizer
+
+
 def train_ensemble(
     configs: Sequence[DQNConfig],
     trainers: Sequence[FeedbackTrainer | None] | None = None,
@@ -328,7 +400,9 @@ def train_ensemble(
     action_levels = np.array(task.action_levels)
     level_to_state = {level: i for i, level in enumerate(task.state_levels)}
 
-    # Per-run bookkeeping, as numpy arrays over the K runs.
+    # Per-position bookkeeping over the stacked members; position k trains run run_of[k]
+    # (positions shrink when finished runs are compacted away).
+    run_of = np.arange(size)
     state = np.zeros(size, dtype=np.int64)
     obs = np.zeros(size, dtype=np.int64)
     for k, stream in enumerate(streams):
@@ -339,6 +413,7 @@ def train_ensemble(
     episodes_total = np.array([c.episodes for c in configs])
     active = np.ones(size, dtype=bool)
     loss_sum = np.zeros(size)
+    # Per-run results, indexed by run.
     losses = [np.full(c.episodes, np.nan) for c in configs]
     feedback_values: list[list[float]] = [[] for _ in configs]
     feedback_episodes = np.zeros(size, dtype=np.int64)
@@ -356,7 +431,7 @@ def train_ensemble(
             greedy = q_values.detach().argmax(dim=1).numpy()
             actions = greedy.copy()
             for k in np.flatnonzero(active):
-                actions[k] = streams[k].act(int(greedy[k]))
+                actions[k] = streams[run_of[k]].act(int(greedy[k]))
 
             # 2. the environment model, all runs at once; then each run's image draw
             next_level, rewards, terminated = transition(
@@ -365,16 +440,17 @@ def train_ensemble(
             next_state = np.array([level_to_state[int(v)] for v in next_level])
             next_obs = obs.copy()
             for k in np.flatnonzero(active):
-                next_obs[k] = streams[k].show(int(next_state[k]))
+                next_obs[k] = streams[run_of[k]].show(int(next_state[k]))
             rewards = rewards.astype(np.float64)
 
             # 3. feedback in the scheduled episodes, after their first action
             for k in np.flatnonzero(active & (step_in_episode == 0)):
-                if streams[k].feedback_mask[episode[k]]:
-                    feedback_episodes[k] += 1
-                    value = trainers[k](bool(terminated[k]))
+                run = run_of[k]
+                if streams[run].feedback_mask[episode[k]]:
+                    feedback_episodes[run] += 1
+                    value = trainers[run](bool(terminated[k]))
                     if value is not None:
-                        feedback_values[k].append(value)
+                        feedback_values[run].append(value)
                         rewards[k] += value
 
             # 4-5. TD targets and one gradient step for every run (finished runs masked out)
@@ -394,7 +470,7 @@ def train_ensemble(
 
             # 6. target sync on the shared step counter
             tick += 1
-            steps += active
+            steps[run_of] += active
             step_in_episode += active
             if tick % first.target_sync_steps == 0:
                 target.copy_from(online)
@@ -404,19 +480,38 @@ def train_ensemble(
             ended = active & (terminated | truncated)
             state, obs, obs_patches = next_state, next_obs, next_patches
             for k in np.flatnonzero(ended):
-                losses[k][episode[k]] = loss_sum[k] / step_in_episode[k]
+                run = run_of[k]
+                losses[run][episode[k]] = loss_sum[k] / step_in_episode[k]
                 loss_sum[k], step_in_episode[k] = 0.0, 0
                 episode[k] += 1
                 if episode[k] == episodes_total[k]:
                     active[k] = False
-                    finished[k] = online.member(int(k))
+                    finished[run] = online.member(int(k))
                 else:
-                    state[k], obs[k] = streams[k].reset()
+                    state[k], obs[k] = streams[run].reset()
             restarted = np.flatnonzero(ended & active)
             if restarted.size:  # their new first images
                 obs_patches[restarted] = patches[torch.from_numpy(obs[restarted])]
             if on_episodes is not None and ended.any():
                 on_episodes(int(ended.sum()))
+            if active.any() and active.sum() <= len(active) // 2:
+                # Most members are done: drop them from the stacks rather than compute them.
+                keep = np.flatnonzero(active)
+                online, target, optimizer = compact(online, target, optimizer, keep, first)
+                obs_patches = obs_patches[torch.from_numpy(keep)]
+                run_of, state, obs, step_in_episode, episode, episodes_total, loss_sum = (
+                    array[keep]
+                    for array in (
+                        run_of,
+                        state,
+                        obs,
+                        step_in_episode,
+                        episode,
+                        episodes_total,
+                        loss_sum,
+                    )
+                )
+                active = active[keep]
         seconds = (time.perf_counter() - start) / size
         # Held-out evaluation on the preprocessed test bank: same greedy actions as
         # dqn.per_state_accuracy, without converting the images again for every run.
