@@ -32,7 +32,7 @@ def test_english_phrases_are_transcribed(engine, phrase):
 def test_dataset_vocabulary_fixes_phrases_whisper_alone_gets_wrong(engine):
     plain = load_engine("whisper", vocabulary=None)
     hinted = load_engine("whisper", hint="sentences")
-    for phrase, voice, tuned in [("Nice", "en-us", engine), ("Wrong", "en-us", hinted)]:
+    for phrase, voice, tuned in [("Dire", "en-us", engine), ("Wrong", "en-us", hinted)]:
         clip = synthesize(phrase, voice)
         assert normalize_text(plain.transcribe(clip, SAMPLE_RATE).text) != phrase.lower()
         assert normalize_text(tuned.transcribe(clip, SAMPLE_RATE).text) == phrase.lower()

@@ -126,9 +126,10 @@ class _Espeak:
         pcm = np.concatenate(chunks) if chunks else np.zeros(0, dtype=np.int16)
         return pcm, sample_rate
 
-    def phonemes(self, text: str, voice: str) -> str:
-        """The IPA phonemes espeak-ng would speak for ``text`` (clauses joined by spaces)."""
-        buffer = ctypes.create_string_buffer(text.encode("utf-8") + b"\0")
+    def phonemes(self, texts: Sequence[str], voice: str) -> list[str]:
+        """The IPA phonemes espeak-ng would speak for each text (clauses joined by spaces),
+        all in one load of the library."""
+        results = []
         with self._lock:
             lib = ctypes.CDLL(self._library_path)
             try:
@@ -141,19 +142,22 @@ class _Espeak:
                     ctypes.c_int,
                     ctypes.c_int,
                 ]
-                # espeak-ng converts one clause per call and advances the pointer to the next.
-                position = ctypes.c_void_p(ctypes.addressof(buffer))
-                clauses = []
-                while position.value:
-                    clause = lib.espeak_TextToPhonemes(
-                        ctypes.byref(position), _ESPEAK_CHARS_UTF8, _ESPEAK_PHONEMES_IPA
-                    )
-                    if clause:
-                        clauses.append(clause.decode("utf-8"))
+                for text in texts:
+                    buffer = ctypes.create_string_buffer(text.encode("utf-8") + b"\0")
+                    # One clause per call; espeak-ng advances the pointer to the next.
+                    position = ctypes.c_void_p(ctypes.addressof(buffer))
+                    clauses = []
+                    while position.value:
+                        clause = lib.espeak_TextToPhonemes(
+                            ctypes.byref(position), _ESPEAK_CHARS_UTF8, _ESPEAK_PHONEMES_IPA
+                        )
+                        if clause and clause.strip():
+                            clauses.append(clause.decode("utf-8").strip())
+                    results.append(" ".join(clauses))
             finally:
                 lib.espeak_Terminate()
                 _ctypes.dlclose(lib._handle)
-        return " ".join(clause.strip() for clause in clauses if clause.strip())
+        return results
 
     @staticmethod
     def _set_voice(lib: ctypes.CDLL, voice: str) -> None:
@@ -205,16 +209,19 @@ def synthesize(
     return trim_silence(audio)
 
 
-def phonemes(text: str, voice: str = "en-us") -> str:
+def phonemes(text: str | Sequence[str], voice: str = "en-us") -> str | list[str]:
     """How espeak-ng would pronounce ``text``, in IPA (``"Stunning"`` -> ``"stˈʌnɪŋ"``).
 
     Used to compare transcripts by sound rather than spelling. Words are separated by spaces.
+    A list of texts gives a list, converted in one call (each call loads espeak-ng afresh).
 
     :raises TTSError: for an unknown voice.
     """
-    if not text.strip():
-        return ""
-    return _espeak().phonemes(text, voice)
+    texts = [text] if isinstance(text, str) else list(text)
+    spoken = [t for t in texts if t.strip()]
+    converted = dict(zip(spoken, _espeak().phonemes(spoken, voice) if spoken else [], strict=True))
+    result = [converted.get(t, "") for t in texts]
+    return result[0] if isinstance(text, str) else result
 
 
 def condition_name(snr_db: float | None) -> str:

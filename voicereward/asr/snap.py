@@ -43,27 +43,36 @@ class PhraseSnapper:
         self._lock = threading.Lock()
         self._sounds: dict[str, str] = {}
         self.phrases = list(dict.fromkeys(phrases))
-        self._phrase_sounds = [self.sound(phrase) for phrase in self.phrases]
+        self._phrase_sounds = self.sounds(self.phrases)
 
     def sound(self, text: str) -> str:
         """The compared form of ``text``: its IPA phonemes without marks or spaces (cached)."""
-        key = normalize_text(text)
-        with self._lock:
-            if key in self._sounds:
-                return self._sounds[key]
+        return self.sounds([text])[0]
+
+    def sounds(self, texts: Sequence[str]) -> list[str]:
+        """:meth:`sound` of each text; the uncached ones converted in one espeak-ng call."""
         from voicereward.tts import phonemes
 
-        sound = _MARKS.sub("", phonemes(key, self.voice)) if key else ""
+        keys = [normalize_text(text) for text in texts]
         with self._lock:
-            self._sounds[key] = sound
-        return sound
+            missing = sorted({k for k in keys if k and k not in self._sounds})
+        if missing:
+            converted = phonemes(missing, self.voice)
+            with self._lock:
+                self._sounds.update(
+                    (k, _MARKS.sub("", p)) for k, p in zip(missing, converted, strict=True)
+                )
+        with self._lock:
+            return [self._sounds.get(k, "") if k else "" for k in keys]
 
     def nearest(self, text: str) -> tuple[str, float]:
         """The nearest phrase to ``text`` and its distance."""
+        return self._nearest(self.sound(text))
+
+    def _nearest(self, sound: str) -> tuple[str, float]:
         from rapidfuzz.distance import Levenshtein
         from rapidfuzz.process import extractOne
 
-        sound = self.sound(text)
         if not sound:
             return self.phrases[0], 1.0
         _match, distance, index = extractOne(
@@ -75,8 +84,8 @@ class PhraseSnapper:
         """The phrase nearest to any of ``candidates`` (e.g. an n-best list), if it is within
         ``max_distance``; else ``None``."""
         best: tuple[float, str] | None = None
-        for candidate in candidates:
-            phrase, distance = self.nearest(candidate)
+        for sound in self.sounds(list(candidates)):
+            phrase, distance = self._nearest(sound)
             if best is None or distance < best[0]:
                 best = (distance, phrase)
         if best is None or best[0] > self.max_distance:

@@ -12,7 +12,9 @@ encoder input.
 The defaults are the best combination measured by ``eval/asr_bench.py`` on espeak-ng voices
 (figures in the closing note of issue 3): the English-only tiny model with a 10 s window
 (as accurate as base with a 20 s window on these clips, and about 3.5x cheaper), 0.3 s of
-padding (speech that starts at the first sample loses its first word), beam 10, no repeated
+padding (speech that starts at the first sample loses its first word), beam 30 (a wider
+n-best list for the vocabulary preference below: dataset 79/51% -> 83/59% clean / 10 dB from
+beam 10, held-out phrases 58/35% -> 59/34%, `eval/results/asr_bench/`), no repeated
 token 3-grams (tiny.en otherwise says "turn on the light turn on the light"), and the
 dataset phrases as ``vocabulary`` used only to search the n-best list for a phrase within
 ``prefer_vocabulary`` of the top hypothesis: that raised exact matches on the dataset
@@ -89,7 +91,7 @@ class WhisperEngine(ASREngine):
         model: str = "tiny.en",
         *,
         window_seconds: float = 10.0,
-        beam_size: int = 10,
+        beam_size: int = 30,
         compute_type: str = "int8",
         cpu_threads: int = 0,
         vocabulary: Sequence[str] | str | None = DATASET_VOCABULARY,
