@@ -35,3 +35,15 @@ def test_bad_arguments():
         PhraseSnapper([], 0.3)
     with pytest.raises(ValueError, match="0-1"):
         PhraseSnapper(PHRASES, 2.0)
+
+
+def test_the_sound_cache_stays_bounded(monkeypatch):
+    from voicereward.asr import snap
+
+    monkeypatch.setattr(snap, "_CACHE_LIMIT", 8)
+    snapper = PhraseSnapper(PHRASES, max_distance=0.3)
+    words = [f"word number {i}" for i in range(20)]
+    for word in words:
+        snapper.snap([word, "Tricked"])
+        assert len(snapper._sounds) <= 8
+    assert snapper.snap(["Tricked"]) == "Strict"  # the phrases' own sounds are kept apart

@@ -138,38 +138,16 @@ class StackedQNetworks:
         """A detached copy holding only ``members`` (positions in this stack), in that order."""
         copy = object.__new__(StackedQNetworks)
         copy.size, copy.template = len(members), self.template
-        copy.layers = [
-            (
-                n,
-                m,
-                [take(t.detach()) for t, take in zip(ts, self._takers(m, members), strict=False)],
-            )
-            for n, m, ts in self.layers
-        ]
+        copy.layers = []
+        for name, module, tensors in self.layers:
+            take = _member_rows(module, members)
+            copy.layers.append((name, module, [take(t.detach()) for t in tensors]))
         return copy
 
     def parameter_takers(self, members: Sequence[int]) -> list[Callable[[Any], Any]]:
         """For each of :meth:`parameters`, a function that keeps ``members``' part of any
         tensor shaped like that parameter (e.g. an optimizer's moment estimates)."""
-        return [
-            take
-            for _, module, ts in self.layers
-            for take in self._takers(module, members)[: len(ts)]
-        ]
-
-    @staticmethod
-    def _takers(module: nn.Module, members: Sequence[int]) -> list[Callable[[Any], Any]]:
-        index = torch.as_tensor(list(members), dtype=torch.long)
-        if isinstance(module, nn.Conv2d):  # members' output channels side by side on dim 0
-            out = module.out_channels
-            rows = (index[:, None] * out + torch.arange(out)).reshape(-1)
-        else:  # Linear stacks: one member per entry of dim 0
-            rows = index
-
-        def take(tensor: torch.Tensor) -> torch.Tensor:
-            return tensor.index_select(0, rows).clone()
-
-        return [take, take]
+        return [_member_rows(m, members) for _, m, tensors in self.layers for _ in tensors]
 
     def copy_from(self, other: StackedQNetworks) -> None:
         """theta^- <- theta for every member at once."""
@@ -235,6 +213,19 @@ class StackedQNetworks:
         network = QNetwork(self.template.config, n_actions=self.template.head[-1].out_features)
         network.load_state_dict({k: v.detach().clone().contiguous() for k, v in state.items()})
         return network
+
+
+def _member_rows(module: nn.Module, members: Sequence[int]) -> Callable[[Any], Any]:
+    """A function keeping ``members``' rows of a stacked weight or bias of ``module``: a
+    convolution stacks its members' output channels on dim 0, a linear layer its members."""
+    index = torch.as_tensor(list(members), dtype=torch.long)
+    if isinstance(module, nn.Conv2d):
+        index = (index[:, None] * module.out_channels + torch.arange(module.out_channels)).ravel()
+
+    def take(tensor: torch.Tensor) -> torch.Tensor:
+        return tensor.index_select(0, index).clone()
+
+    return take
 
 
 def _unfold(inputs: torch.Tensor, like: nn.Conv2d) -> torch.Tensor:

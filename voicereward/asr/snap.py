@@ -23,6 +23,7 @@ from collections.abc import Iterable, Sequence
 from voicereward.asr.text import normalize_text
 
 _MARKS = re.compile(r"[ˈˌːˑ\s]")
+_CACHE_LIMIT = 4096  # transcripts' sounds kept; a long session must not grow without end
 
 
 class PhraseSnapper:
@@ -55,15 +56,17 @@ class PhraseSnapper:
 
         keys = [normalize_text(text) for text in texts]
         with self._lock:
-            missing = sorted({k for k in keys if k and k not in self._sounds})
+            known = {k: self._sounds[k] for k in keys if k in self._sounds}
+        missing = sorted({k for k in keys if k and k not in known})
         if missing:
             converted = phonemes(missing, self.voice)
+            fresh = {k: _MARKS.sub("", p) for k, p in zip(missing, converted, strict=True)}
+            known.update(fresh)
             with self._lock:
-                self._sounds.update(
-                    (k, _MARKS.sub("", p)) for k, p in zip(missing, converted, strict=True)
-                )
-        with self._lock:
-            return [self._sounds.get(k, "") if k else "" for k in keys]
+                if len(self._sounds) + len(fresh) > _CACHE_LIMIT:
+                    self._sounds.clear()
+                self._sounds.update(fresh)
+        return [known.get(k, "") for k in keys]
 
     def nearest(self, text: str) -> tuple[str, float]:
         """The nearest phrase to ``text`` and its distance."""
