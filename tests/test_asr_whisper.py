@@ -115,10 +115,12 @@ def test_vocabulary_preference_picks_a_close_phrase_only():
     assert chooser._choose([("I'm", -0.9), ("Fine.", -1.0)]) == ("I'm", -0.9)
 
 
-def test_closed_vocabulary_snaps_a_mishearing_and_leaves_far_speech():
+def test_closed_vocabulary_snaps_a_mishearing_and_leaves_far_speech(engine):
     snapping = load_engine("whisper", snap_vocabulary=0.3)
     # tiny.en hears espeak's "Strict" as "Tricked" (0.17 apart in phonemes).
-    assert snapping.transcribe(synthesize("Strict", "en-us"), SAMPLE_RATE).text == "Strict"
+    strict = synthesize("Strict", "en-us")
+    assert normalize_text(engine.transcribe(strict, SAMPLE_RATE).text) != "strict"
+    assert snapping.transcribe(strict, SAMPLE_RATE).text == "Strict"
     far = snapping.transcribe(synthesize("Turn on the light", "en-gb"), SAMPLE_RATE)
     assert normalize_text(far.text) == "turn on the light"
     with pytest.raises(ASRError, match="snap_vocabulary"):

@@ -39,22 +39,27 @@ def grid_runs(optimizer: str, episodes: int = 60) -> list[DQNConfig]:
     ]
 
 
+def assert_same_run(together, alone) -> None:
+    """A batched run's result equals the same run trained alone."""
+    # Same trajectory: every episode's length, the same feedback values at the same times.
+    assert together.steps == alone.steps
+    assert together.feedback_values == alone.feedback_values
+    # Same learning, up to floating-point noise (batched vs single convolutions).
+    np.testing.assert_allclose(together.episode_losses, alone.episode_losses, atol=1e-4)
+    for name, weight in alone.q_network.state_dict().items():
+        torch.testing.assert_close(
+            together.q_network.state_dict()[name], weight, atol=1e-4, rtol=1e-3
+        )
+
+
 @pytest.mark.parametrize("optimizer", OPTIMIZERS)
 def test_batched_runs_equal_sequential_runs(optimizer):
     configs = grid_runs(optimizer)
     batched = train_ensemble(configs, [trainer_for(c) for c in configs], IMAGES)
     for config, together in zip(configs, batched, strict=True):
         alone = train(config, trainer_for(config), images=IMAGES)
-        # Same trajectory: every episode's length, the same feedback values at the same times.
-        assert together.steps == alone.steps
+        assert_same_run(together, alone)
         assert together.feedback_episodes == alone.feedback_episodes
-        assert together.feedback_values == alone.feedback_values
-        # Same learning, up to floating-point noise (grouped vs single convolutions).
-        np.testing.assert_allclose(together.episode_losses, alone.episode_losses, atol=1e-4)
-        for name, weight in alone.q_network.state_dict().items():
-            torch.testing.assert_close(
-                together.q_network.state_dict()[name], weight, atol=1e-4, rtol=1e-3
-            )
         assert together.per_state_accuracy == alone.per_state_accuracy
         assert together.converged == alone.converged
 
@@ -73,13 +78,7 @@ def test_runs_of_different_lengths_stop_at_their_own_episode_count(optimizer):
     assert [len(r.episode_losses) for r in batched] == [15, 40, 15, 25]
     for config, together in zip(configs, batched, strict=True):
         alone = train(config, trainer_for(config), images=IMAGES)
-        assert together.steps == alone.steps
-        assert together.feedback_values == alone.feedback_values
-        np.testing.assert_allclose(together.episode_losses, alone.episode_losses, atol=1e-4)
-        for name, weight in alone.q_network.state_dict().items():
-            torch.testing.assert_close(
-                together.q_network.state_dict()[name], weight, atol=1e-4, rtol=1e-3
-            )
+        assert_same_run(together, alone)
 
 
 def test_stacked_networks_give_each_member_its_own_q_values():
