@@ -127,3 +127,26 @@ def test_closed_vocabulary_snaps_a_mishearing_and_leaves_far_speech(engine):
         load_engine("whisper", snap_vocabulary=1.5)
     with pytest.raises(ASRError, match="needs a vocabulary"):
         load_engine("whisper", vocabulary=None, snap_vocabulary=0.3)
+
+
+LONG_SENTENCE = (
+    "That was much better than before, but next time please lift your end of the table a "
+    "little more slowly and keep it level until the cup stops moving."
+)
+
+
+def test_a_long_sentence_is_transcribed_to_the_end(engine):
+    # 29 words, 7.8 s of espeak speech: inside the 10 s window, past a fixed 32-token cap
+    # (which stopped after "lift your end on the table").
+    assert len(LONG_SENTENCE.split()) >= 25
+    heard = normalize_text(engine.transcribe(synthesize(LONG_SENTENCE), SAMPLE_RATE).text)
+    assert heard.endswith("until the cup stops moving"), heard
+    assert abs(len(heard.split()) - len(LONG_SENTENCE.split())) <= 2
+
+
+def test_the_token_cap_grows_with_the_clip_and_stays_bounded(engine):
+    assert engine.token_cap(1.0) == engine.min_new_tokens == 32
+    assert engine.token_cap(8.0) == 64  # 8 tokens a second
+    assert engine.token_cap(600.0) == engine.max_new_tokens
+    with pytest.raises(ASRError, match="min_new_tokens"):
+        load_engine("whisper", min_new_tokens=300)

@@ -82,3 +82,42 @@ def test_eval_on_a_manifest_prints_the_figures(synthesized):
     assert figures["n"] == 2 and figures["sentiment_rate"] == 1.0
     for key in ("asr_sentence_rate", "end_to_end_sign_rate", "none_rate", "by_condition"):
         assert key in figures
+
+
+def test_reward_reaches_every_engine_model_and_the_gate(synthesized, tmp_path):
+    _manifest, files = synthesized
+    well_done = str(files["Well done"])
+    vocabulary = tmp_path / "phrases.txt"
+    vocabulary.write_text("Well done\nTry again\n", encoding="utf-8")
+    runner = CliRunner()
+    grammar = runner.invoke(
+        main,
+        ["reward", "--json", "--asr", "pocketsphinx", "--vocabulary", str(vocabulary), well_done],
+    )
+    assert grammar.exit_code == 0, grammar.output
+    [record] = _json_lines(grammar.output)
+    assert record["asr_engine"] == "pocketsphinx:grammar" and record["text"] == "well done"
+    tiny = runner.invoke(
+        main, ["reward", "--json", "--model", "tiny.en", "--min-confidence", "none", well_done]
+    )
+    [record] = _json_lines(tiny.output)
+    assert record["asr_engine"] == "whisper:tiny.en" and record["reward"] > 0
+    strict = runner.invoke(main, ["reward", "--json", "--min-confidence", "1", well_done])
+    [record] = _json_lines(strict.output)
+    assert record["reward"] is None and "confidence" in record["reason"]
+    for bad in ("2", "sure"):
+        refused = runner.invoke(main, ["reward", "--min-confidence", bad, well_done])
+        assert refused.exit_code == 2 and "--min-confidence" in refused.output
+    no_model = runner.invoke(main, ["reward", "--asr", "pocketsphinx", "--model", "x", well_done])
+    assert no_model.exit_code == 2 and "--model" in no_model.output
+
+
+def test_transcribe_takes_the_same_engine_options(synthesized):
+    _manifest, files = synthesized
+    result = CliRunner().invoke(
+        main,
+        ["transcribe", "--json", "--asr", "whisper", "--model", "tiny.en", str(files["Try again"])],
+    )
+    assert result.exit_code == 0, result.output
+    record = json.loads(result.output[result.output.index("{") :])
+    assert record["engine"] == "whisper:tiny.en" and record["text"].lower().startswith("try again")

@@ -172,48 +172,68 @@ def synth_command(
 
 
 # --- asr (voicereward.asr) ---------------------------------------------------------------
-@main.command("transcribe")
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option(
+_asr_option = click.option(
+    "--asr",
     "--engine",
+    "asr_engine",
     default="whisper",
     show_default=True,
     type=click.Choice(["whisper", "vosk", "pocketsphinx"]),
-    help="Speech recogniser.",
+    help="ASR engine.",
 )
-@click.option("--model", default=None, help="Whisper model name/folder, or Vosk model folder.")
-@click.option("--lang", default=None, help="Vosk language (e.g. ko, shipped as a wheel).")
-@click.option(
-    "--vocabulary",
+_snap_option = click.option(
+    "--snap-vocabulary",
+    type=click.FloatRange(0.0, 1.0),
     default=None,
-    help="'dataset' (the 100 phrases), 'none', or a text file with one phrase per line.",
+    help="Closed vocabulary (whisper only): a transcript that is not a dataset phrase becomes "
+    "the phrase that sounds nearest, when within this phoneme distance (0-1, e.g. 0.3). Off "
+    "by default: it also pulls other speech onto the phrases.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object per file.")
-@friendly_errors
-def transcribe_command(
-    files: tuple[str, ...],
-    engine: str,
-    model: str | None,
-    lang: str | None,
-    vocabulary: str | None,
-    as_json: bool,
-) -> None:
-    """Transcribe audio FILES offline and print what was heard."""
-    import dataclasses
-    import json
+
+
+def _model_options(func):
+    """``--model``, ``--lang`` and ``--vocabulary``: what the engine loads and expects."""
+    func = click.option(
+        "--vocabulary",
+        default=None,
+        help="'dataset' (the 100 phrases; whisper's default), 'none', or a text file with one "
+        "phrase per line (a grammar for vosk and pocketsphinx).",
+    )(func)
+    func = click.option(
+        "--lang", default=None, help="Spoken language: whisper language code, or Vosk language."
+    )(func)
+    return click.option(
+        "--model", default=None, help="Whisper model name/folder (tiny.en, base), or Vosk folder."
+    )(func)
+
+
+def _asr_options(
+    asr_engine: str,
+    snap_vocabulary: float | None = None,
+    model: str | None = None,
+    lang: str | None = None,
+    vocabulary: str | None = None,
+) -> dict:
+    """The engine options the shared command-line flags ask for (same for every command)."""
     from pathlib import Path
 
-    from voicereward.asr import load_engine
-
     options: dict = {}
+    if snap_vocabulary is not None:
+        if asr_engine != "whisper":
+            raise click.BadParameter(
+                "only the whisper engine snaps", param_hint="--snap-vocabulary"
+            )
+        options["snap_vocabulary"] = snap_vocabulary
     if model is not None:
+        if asr_engine == "pocketsphinx":
+            raise click.BadParameter("pocketsphinx has one built-in model", param_hint="--model")
         options["model"] = model
     if lang is not None:
-        options["lang"] = lang
+        if asr_engine == "pocketsphinx":
+            raise click.BadParameter("pocketsphinx speaks en-us only", param_hint="--lang")
+        options["language" if asr_engine == "whisper" else "lang"] = lang
     if vocabulary == "dataset":
-        from voicereward.corpora import load_dataset
-
-        options["vocabulary"] = [p.text for p in load_dataset()]
+        options["vocabulary"] = "dataset"
     elif vocabulary == "none":
         options["vocabulary"] = None
     elif vocabulary is not None:
@@ -221,7 +241,60 @@ def transcribe_command(
             raise UserError(f"--vocabulary: no such file {vocabulary}")
         lines = Path(vocabulary).read_text(encoding="utf-8").splitlines()
         options["vocabulary"] = [line.strip() for line in lines if line.strip()]
-    recogniser = load_engine(engine, **options)
+    return options
+
+
+_gate_option = click.option(
+    "--min-confidence",
+    default=None,
+    metavar="P|none",
+    help="Give no feedback when the calibrated probability that the reward's sign is right is "
+    "below P (0-1); 'none' always answers. Default: the library's calibrated default.",
+)
+
+
+def _gate(min_confidence: str | None) -> dict:
+    """VoiceFeedback's gate options for ``--min-confidence`` (nothing given: its default)."""
+    if min_confidence is None:
+        return {}
+    if min_confidence.strip().lower() == "none":
+        return {"min_confidence": None}
+    try:
+        value = float(min_confidence)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 1.0:
+        raise click.BadParameter(
+            f"takes a probability in 0-1 or 'none', got {min_confidence!r}",
+            param_hint="--min-confidence",
+        )
+    return {"min_confidence": value}
+
+
+@main.command("transcribe")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@_asr_option
+@_model_options
+@_snap_option
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object per file.")
+@friendly_errors
+def transcribe_command(
+    files: tuple[str, ...],
+    asr_engine: str,
+    model: str | None,
+    lang: str | None,
+    vocabulary: str | None,
+    snap_vocabulary: float | None,
+    as_json: bool,
+) -> None:
+    """Transcribe audio FILES offline and print what was heard."""
+    import dataclasses
+    import json
+
+    from voicereward.asr import load_engine
+
+    options = _asr_options(asr_engine, snap_vocabulary, model, lang, vocabulary)
+    recogniser = load_engine(asr_engine, **options)
     for file in files:
         transcript = recogniser.transcribe(file)
         if as_json:
@@ -458,32 +531,6 @@ def train_command(
 
 # --- reward / eval (voicereward.reward, .evaluation) -------------------------------------
 
-_asr_option = click.option(
-    "--asr",
-    "asr_engine",
-    default="whisper",
-    show_default=True,
-    help="ASR engine: whisper, vosk or pocketsphinx.",
-)
-_snap_option = click.option(
-    "--snap-vocabulary",
-    type=click.FloatRange(0.0, 1.0),
-    default=None,
-    help="Closed vocabulary (whisper only): a transcript that is not a dataset phrase becomes "
-    "the phrase that sounds nearest, when within this phoneme distance (0-1, e.g. 0.3). Off "
-    "by default: it also pulls other speech onto the phrases.",
-)
-
-
-def _asr_options(asr_engine: str, snap_vocabulary: float | None) -> dict:
-    """The ASR engine options the shared command-line flags ask for."""
-    if snap_vocabulary is None:
-        return {}
-    if asr_engine != "whisper":
-        raise click.BadParameter("only the whisper engine snaps", param_hint="--snap-vocabulary")
-    return {"snap_vocabulary": snap_vocabulary}
-
-
 _sentiment_option = click.option(
     "--sentiment-model",
     default=None,
@@ -495,24 +542,23 @@ _sentiment_option = click.option(
 @main.command("reward")
 @click.argument("files", nargs=-1, required=True, type=click.Path())
 @_asr_option
+@_model_options
 @_snap_option
 @_sentiment_option
 @click.option("--scale", default=1.0, show_default=True, help="Multiplier on the score.")
-@click.option(
-    "--min-confidence",
-    type=float,
-    default=None,
-    help="Give no feedback when the ASR confidence is below this.",
-)
+@_gate_option
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per line.")
 @friendly_errors
 def reward_command(
     files: tuple[str, ...],
     asr_engine: str,
+    model: str | None,
+    lang: str | None,
+    vocabulary: str | None,
     snap_vocabulary: float | None,
     sentiment_model: str | None,
     scale: float,
-    min_confidence: float | None,
+    min_confidence: str | None,
     as_json: bool,
 ) -> None:
     """Transcript and feedback value of each audio FILE (the models load once)."""
@@ -524,8 +570,8 @@ def reward_command(
         asr_engine,
         sentiment_model,
         scale=scale,
-        min_confidence=min_confidence,
-        asr_options=_asr_options(asr_engine, snap_vocabulary),
+        asr_options=_asr_options(asr_engine, snap_vocabulary, model, lang, vocabulary),
+        **_gate(min_confidence),
     )
     for path in files:
         result = feedback(path)
@@ -561,8 +607,10 @@ def reward_command(
     help="Noise conditions of the synthesized set: 'clean' or an SNR in dB (repeatable).",
 )
 @_asr_option
+@_model_options
 @_snap_option
 @_sentiment_option
+@_gate_option
 @click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 @click.option("--mistakes", is_flag=True, help="Also list every clip the pipeline got wrong.")
@@ -572,8 +620,12 @@ def eval_command(
     voices: str | None,
     snrs: tuple[str, ...],
     asr_engine: str,
+    model: str | None,
+    lang: str | None,
+    vocabulary: str | None,
     snap_vocabulary: float | None,
     sentiment_model: str | None,
+    min_confidence: str | None,
     runs: int,
     as_json: bool,
     mistakes: bool,
@@ -592,7 +644,10 @@ def eval_command(
     except ValueError as exc:
         raise click.BadParameter(f"--snr takes 'clean' or a number of dB ({exc})") from exc
     feedback = VoiceFeedback(
-        asr_engine, sentiment_model, asr_options=_asr_options(asr_engine, snap_vocabulary)
+        asr_engine,
+        sentiment_model,
+        asr_options=_asr_options(asr_engine, snap_vocabulary, model, lang, vocabulary),
+        **_gate(min_confidence),
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
         if manifest:

@@ -47,6 +47,7 @@ from voicereward.vad import DEFAULT_DETECTOR, SpeechDetector
 
 _MAX_WINDOW_SECONDS = 30.0
 _MAX_PROMPT_TOKENS = 223  # Whisper keeps at most max_length // 2 - 1 previous-text tokens
+_MAX_LENGTH = 448  # decoder positions, prompt included
 
 HINT_STYLES = ("sentences", "words")
 
@@ -76,7 +77,12 @@ class WhisperEngine(ASREngine):
         :class:`voicereward.asr.snap.PhraseSnapper`). ``None`` (default): off, because it
         pulls speech outside the list onto a phrase.
     :param language: spoken language code (ignored by English-only models).
-    :param max_new_tokens: cap on generated tokens, which stops runaway repetitions.
+    :param min_new_tokens: the generation cap for short clips, in tokens.
+    :param tokens_per_second: the cap grows with the clip's speech at this rate (read speech
+        runs at about 4-5 tokens a second, so 8 leaves room for fast talkers), which lets a
+        long sentence finish while a runaway repetition ("stop, stop, ...") still stops.
+    :param max_new_tokens: the cap never exceeds this (Whisper's decoder holds 448 positions,
+        prompt included).
     :param no_repeat_ngram_size: forbid repeating any token n-gram of this size (0: off).
     :param pad_seconds: silence added before and after the clip; Whisper misses the first
         word of speech that starts at the very first sample.
@@ -99,7 +105,9 @@ class WhisperEngine(ASREngine):
         prefer_vocabulary: float | None = 1.0,
         snap_vocabulary: float | None = None,
         language: str = "en",
-        max_new_tokens: int = 32,
+        min_new_tokens: int = 32,
+        tokens_per_second: float = 8.0,
+        max_new_tokens: int = 220,
         no_repeat_ngram_size: int = 3,
         pad_seconds: float = 0.3,
         enhance: str | None = None,
@@ -129,6 +137,13 @@ class WhisperEngine(ASREngine):
         self.window_frames = int(window_seconds * self._model.feature_extractor.sampling_rate)
         self.window_frames //= self._model.feature_extractor.hop_length
         self.beam_size = beam_size
+        if not 1 <= min_new_tokens <= max_new_tokens:
+            raise ASRError(
+                f"need 1 <= min_new_tokens <= max_new_tokens, got {min_new_tokens}, "
+                f"{max_new_tokens}"
+            )
+        self.min_new_tokens = min_new_tokens
+        self.tokens_per_second = tokens_per_second
         self.max_new_tokens = max_new_tokens
         self.no_repeat_ngram_size = no_repeat_ngram_size
         self.pad_seconds = pad_seconds
@@ -163,14 +178,20 @@ class WhisperEngine(ASREngine):
         words = dict.fromkeys(word for phrase in phrases for word in phrase.split())
         return self._tokenizer.encode(" " + " ".join(words))[:_MAX_PROMPT_TOKENS]
 
+    def token_cap(self, seconds: float) -> int:
+        """How many tokens the decoder may generate for ``seconds`` of audio."""
+        scaled = math.ceil(self.tokens_per_second * seconds)
+        return min(self.max_new_tokens, max(self.min_new_tokens, scaled))
+
     def _recognise(self, samples: np.ndarray) -> Recognition:
+        seconds = samples.size / self._model.feature_extractor.sampling_rate
         if self.enhancer is not None:
             samples = self.enhancer(samples)
         if self.pad_seconds:
             samples = pad_silence(samples, self.pad_seconds)
         features = self._model.feature_extractor(samples)
         if features.shape[-1] > self.window_frames:
-            return self._recognise_long(samples)
+            return self._recognise_long(samples, seconds)
         padded = np.zeros((features.shape[0], self.window_frames), dtype=np.float32)
         padded[:, : features.shape[-1]] = features
         encoded = self._model.encode(padded)
@@ -181,7 +202,7 @@ class WhisperEngine(ASREngine):
             [prompt],
             beam_size=self.beam_size,
             num_hypotheses=self.beam_size if self._uses_n_best else 1,
-            max_length=len(prompt) + self.max_new_tokens,
+            max_length=min(_MAX_LENGTH, len(prompt) + self.token_cap(seconds)),
             no_repeat_ngram_size=self.no_repeat_ngram_size,
             return_scores=True,
             suppress_blank=True,
@@ -212,7 +233,7 @@ class WhisperEngine(ASREngine):
                 return text, score
         return best_text, best_score
 
-    def _recognise_long(self, samples: np.ndarray) -> Recognition:
+    def _recognise_long(self, samples: np.ndarray, seconds: float) -> Recognition:
         """Clips longer than the window: faster-whisper's own 30 s sliding decoding."""
         segments, _info = self._model.transcribe(
             samples,
@@ -223,6 +244,8 @@ class WhisperEngine(ASREngine):
             condition_on_previous_text=False,
             without_timestamps=True,
             vad_filter=False,
+            max_new_tokens=self.token_cap(min(seconds, _MAX_WINDOW_SECONDS)),
+            no_repeat_ngram_size=self.no_repeat_ngram_size,
         )
         pieces = list(segments)
         text = " ".join(piece.text.strip() for piece in pieces).strip()
