@@ -20,6 +20,9 @@ SMALL = {
 }
 """A session that renders 30 images and trains 40 episodes: seconds, not minutes."""
 
+LOCAL_URL = "http://127.0.0.1:8000"
+"""The address test clients use: the server accepts only its own Host names (DNS rebinding)."""
+
 
 def wav_bytes(seconds: float = 0.5) -> bytes:
     """A short tone as WAV bytes (the scripted listener ignores what it says)."""

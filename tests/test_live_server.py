@@ -6,7 +6,7 @@ import io
 import json
 
 import pytest
-from live_helpers import SMALL, ScriptedListener, wait_for, wav_bytes
+from live_helpers import LOCAL_URL, SMALL, ScriptedListener, wait_for, wav_bytes
 from PIL import Image
 from starlette.testclient import TestClient
 
@@ -20,7 +20,8 @@ def served(tmp_path):
     listener = ScriptedListener()
     options = LiveOptions(wait_seconds=0, max_utterance_seconds=2.0, eval_seconds=60)
     session = LiveSession(str(tmp_path), listener, SMALL, options)
-    with TestClient(create_app(session, max_upload_bytes=200_000)) as client:
+    app = create_app(session, max_upload_bytes=200_000)
+    with TestClient(app, base_url=LOCAL_URL) as client:
         yield client, session, listener
 
 
@@ -105,7 +106,7 @@ def test_no_client_path_reaches_the_filesystem(served):
 def test_the_session_is_saved_when_the_server_stops(tmp_path):
     listener = ScriptedListener()
     session = LiveSession(str(tmp_path), listener, SMALL, LiveOptions(wait_seconds=0))
-    with TestClient(create_app(session)) as client:
+    with TestClient(create_app(session), base_url=LOCAL_URL) as client:
         step = waiting(client)["step"]
         client.post(f"/api/feedback?step={step}", content=wav_bytes())
         wait_for(lambda: client.get("/api/state").json()["feedback_applied"] == 1)

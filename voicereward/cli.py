@@ -679,7 +679,8 @@ def eval_command(
     "--host",
     default="127.0.0.1",
     show_default=True,
-    help="Address to serve on; anything but loopback lets others on the network feed the agent.",
+    help="Address to serve on; anything but loopback serves others on the network, who then "
+    "need the random token of the printed address.",
 )
 @click.option("--port", default=8000, show_default=True, help="Port to serve on.")
 @click.option(
@@ -747,6 +748,7 @@ def live_command(
     and say how it did. Ctrl+C stops and saves; run again with the same --session to resume.
     """
     from voicereward.env import ImageConfig, TableTaskConfig
+    from voicereward.live.access import AccessPolicy
     from voicereward.live.record import SessionRecord
     from voicereward.live.server import serve
     from voicereward.live.session import LiveOptions, LiveSession, resolve_config
@@ -782,9 +784,11 @@ def live_command(
             f"new session in {session_dir} ({session.config.optimizer}, seed "
             f"{session.config.seed}, {session.budget} feedbacks)"
         )
-    shown_host = f"[{host}]" if ":" in host else host
-    click.echo(f"open http://{shown_host}:{port}/ in a browser; Ctrl+C stops and saves")
-    serve(session, host, port)
+    access = AccessPolicy.for_host(host)
+    if access.token is not None:
+        click.echo(f"serving on {host}: the page and API need the token in this address")
+    click.echo(f"open {access.url(host, port)} in a browser; Ctrl+C stops and saves")
+    serve(session, host, port, access)
 
 
 # --- experiment (voicereward.experiments) ---

@@ -10,10 +10,13 @@ Routes (all local; the page fetches nothing from elsewhere):
 - ``POST /api/hold?step=N``: push-to-talk was pressed: the wait's clock stops for a while
 - ``POST /api/skip?step=N``, ``POST /api/pause``, ``POST /api/resume``
 
-Safety: binds 127.0.0.1 unless told otherwise; uploads are capped in bytes before they are
-read in full and in duration when decoded; anything that is not audio is refused with a
-message the page shows; nothing the client sends names a file (audio file names are chosen
-by :class:`voicereward.live.record.SessionRecord`, images are looked up by integer index).
+Safety: binds 127.0.0.1 unless told otherwise; only the page itself may use the API (the
+``Host``, ``Origin`` and, off loopback, token checks of :mod:`voicereward.live.access`);
+uploads must not declare a non-audio ``Content-Type``, are capped in bytes before they are
+read in full, and in duration and decoded size before they are decoded; anything that is not
+audio is refused with a message the page shows; nothing the client sends names a file (audio
+file names are chosen by :class:`voicereward.live.record.SessionRecord`, images are looked up
+by integer index).
 """
 
 from __future__ import annotations
@@ -27,12 +30,14 @@ from pathlib import Path
 from PIL import Image
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from voicereward.errors import UserError
+from voicereward.live.access import AccessMiddleware, AccessPolicy
 from voicereward.live.session import LiveSession
 
 log = logging.getLogger(__name__)
@@ -42,7 +47,9 @@ STATIC_DIR = Path(__file__).parent / "static"
 MAX_UPLOAD_BYTES = 4_000_000
 """Uploads larger than this are refused unread (10 s of 48 kHz 16-bit stereo is 1.9 MB)."""
 
-LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+UPLOAD_TYPES = ("audio/", "application/octet-stream")
+"""``Content-Type`` prefixes an upload may declare (none declared is accepted too): a
+cross-site form or ``text/plain`` POST, sent without a CORS preflight, is refused."""
 
 
 class UploadTooLarge(UserError):
@@ -74,9 +81,25 @@ async def _read_capped(request: Request, limit: int) -> bytes:
     return bytes(body)
 
 
-def create_app(session: LiveSession, max_upload_bytes: int = MAX_UPLOAD_BYTES) -> Starlette:
+def _check_upload_type(request: Request) -> None:
+    declared = request.headers.get("content-type")
+    if declared is not None and not declared.strip().lower().startswith(UPLOAD_TYPES):
+        raise UserError(
+            f"an upload of Content-Type {declared!r} is not audio: send the recording as "
+            "audio/wav (or another audio/* type)"
+        )
+
+
+def create_app(
+    session: LiveSession,
+    max_upload_bytes: int = MAX_UPLOAD_BYTES,
+    access: AccessPolicy | None = None,
+) -> Starlette:
     """The Starlette app serving ``session``; it starts the session's training thread on
-    startup and stops it (saving the state) on shutdown."""
+    startup and stops it (saving the state) on shutdown.
+
+    :param access: who may use it (default: a server on 127.0.0.1, no token)
+    """
 
     @lru_cache(maxsize=256)
     def png_of(index: int) -> bytes:
@@ -98,6 +121,10 @@ def create_app(session: LiveSession, max_upload_bytes: int = MAX_UPLOAD_BYTES) -
         return Response(data, media_type="image/png", headers={"Cache-Control": "max-age=3600"})
 
     async def feedback(request: Request) -> Response:
+        try:
+            _check_upload_type(request)
+        except UserError as exc:
+            return _error(str(exc), 415)
         try:
             step = _step_of(request)
             body = await _read_capped(request, max_upload_bytes)
@@ -152,16 +179,23 @@ def create_app(session: LiveSession, max_upload_bytes: int = MAX_UPLOAD_BYTES) -
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ],
         lifespan=lifespan,
+        middleware=[Middleware(AccessMiddleware, policy=access or AccessPolicy())],
     )
 
 
-def serve(session: LiveSession, host: str = "127.0.0.1", port: int = 8000) -> None:
-    """Run the page with uvicorn until Ctrl+C; the session's state is saved on the way out."""
+def serve(
+    session: LiveSession,
+    host: str = "127.0.0.1",
+    port: int = 8000,
+    access: AccessPolicy | None = None,
+) -> None:
+    """Run the page with uvicorn until Ctrl+C; the session's state is saved on the way out.
+
+    :param access: default :meth:`AccessPolicy.for_host` (a random token off loopback; its
+        :meth:`AccessPolicy.url` is the address to open)
+    """
     import uvicorn
 
-    if host not in LOOPBACK_HOSTS:
-        log.warning(
-            "serving on %s: anyone who can reach it can feed this agent (no authentication)",
-            host,
-        )
-    uvicorn.run(create_app(session), host=host, port=port, log_level="warning")
+    access = access or AccessPolicy.for_host(host)
+    app = create_app(session, access=access)
+    uvicorn.run(app, host=host, port=port, log_level="warning")
