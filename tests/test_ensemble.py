@@ -1,5 +1,6 @@
 """The batched multi-seed trainer: equal to running the seeds one by one with dqn.train."""
 
+import dataclasses
 from collections import namedtuple
 
 import numpy as np
@@ -102,3 +103,19 @@ def test_runs_that_cannot_share_an_ensemble_are_refused():
         check_compatible([DQNConfig(replay_size=100, task=TASK)])
     with pytest.raises(UserError, match="needs a trainer"):
         train_ensemble([DQNConfig(feedback="consec", episodes=5, task=TASK)], images=IMAGES)
+
+
+def test_runs_on_different_image_sets_share_an_ensemble_and_equal_their_runs_alone():
+    # A difficulty sweep trains every nuisance level together: each run draws from its own
+    # image set's part of the concatenated bank and is judged on its own held-out images.
+    clean = dataclasses.replace(TASK, images=dataclasses.replace(TASK.images, nuisance=0.0))
+    configs = [
+        DQNConfig(episodes=30, optimizer="adam", seed=0, task=TASK),
+        DQNConfig(episodes=30, optimizer="adam", seed=1, task=clean),
+        DQNConfig(episodes=20, optimizer="adam", seed=2, task=clean),
+    ]
+    batched = train_ensemble(configs)
+    for config, together in zip(configs, batched, strict=True):
+        alone = train(config)
+        assert_same_run(together, alone)
+        assert together.per_state_accuracy == alone.per_state_accuracy

@@ -809,7 +809,49 @@ def _comma_list(choices: tuple[str, ...]):
     return parse
 
 
-@main.command("experiment")
+_experiment_task_options = [
+    click.option(
+        "--nuisance",
+        type=click.FloatRange(0.0, 1.0),
+        default=None,
+        help="Nuisance variation of the rendered images, 0 (one clean view per state) to 1 "
+        "(heavy) [default: 0.5].",
+    ),
+    click.option(
+        "--train-images", default=200, show_default=True, help="Rendered training images per state."
+    ),
+    click.option(
+        "--test-images", default=100, show_default=True, help="Rendered held-out images per state."
+    ),
+    click.option(
+        "--threshold",
+        type=click.FloatRange(0.0, 1.0, min_open=True),
+        default=0.95,
+        show_default=True,
+        help="Convergence: the share of every state's images that must get the optimal action.",
+    ),
+]
+
+
+def _with_options(options):
+    """Apply a list of click options to a command (shared between experiment commands)."""
+
+    def decorate(func):
+        for option in reversed(options):
+            func = option(func)
+        return func
+
+    return decorate
+
+
+def _load_average() -> str:
+    import os
+
+    average = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return f"load average {average} at the end, {os.cpu_count()} cores"
+
+
+@main.group("experiment", invoke_without_command=True)
 @click.option("--runs", default=30, show_default=True, help="Runs (seeds) per setting.")
 @click.option("--episodes", default=20_000, show_default=True, help="Episodes per run.")
 @click.option(
@@ -832,6 +874,42 @@ def _comma_list(choices: tuple[str, ...]):
     show_default=True,
     help="Who gives the feedback: voice (speech -> ASR -> sentiment, each clip computed once "
     "and cached), text (sentiment of the phrase text), oracle (exact +/-1).",
+)
+@click.option(
+    "--images",
+    "image_folder",
+    type=click.Path(exists=True, file_okay=False),
+    default=None,
+    help="Real table images (one sub-folder per state) instead of rendered ones.",
+)
+@_with_options(_experiment_task_options)
+@click.option(
+    "--eval-split",
+    type=click.Choice(["test", "train"]),
+    default="test",
+    show_default=True,
+    help="Images the convergence verdict is judged on: test (held-out) or train (the images "
+    "the network trained on). Every run is judged on both and stores both.",
+)
+@click.option(
+    "--snr",
+    type=float,
+    default=None,
+    help="Voice trainer: mix white noise into every clip at this SNR in dB [default: clean].",
+)
+@click.option(
+    "--min-confidence",
+    type=float,
+    default=None,
+    help="Voice trainer: the pipeline's confidence gate; a transcript whose ASR confidence is "
+    "below it gives no feedback [default: no gate].",
+)
+@click.option(
+    "--flip-fraction",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.0,
+    show_default=True,
+    help="Adversarial trainer: flip the sign of this share of the feedbacks (drawn per run).",
 )
 @click.option(
     "--out",
@@ -862,13 +940,24 @@ def _comma_list(choices: tuple[str, ...]):
     help="At most this many runs of one optimizer trained together as one batched ensemble.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the settings as JSON; no progress.")
+@click.pass_context
 @friendly_errors
 def experiment_command(
+    ctx: click.Context,
     runs: int,
     episodes: int,
     optimizers: list[str] | None,
     feedback: list[str] | None,
     trainer: str,
+    image_folder: str | None,
+    nuisance: float | None,
+    train_images: int,
+    test_images: int,
+    threshold: float,
+    eval_split: str,
+    snr: float | None,
+    min_confidence: float | None,
+    flip_fraction: float,
     out: str,
     report_only: bool,
     backend: str,
@@ -877,31 +966,36 @@ def experiment_command(
     batch_size: int,
     as_json: bool,
 ) -> None:
-    """Reproduce the paper's Tables 4 and 5 and Figure 3: train the grid, write the report."""
+    """Reproduce the paper's Tables 4 and 5 and Figure 3: train the grid, write the report.
+
+    The task's conditions (images, convergence threshold, eval split) and the trainer's
+    (speech noise, confidence gate, flipped signs) are part of every run's key and printed
+    in the report's header.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
     import json
-    import os
     import time
     from pathlib import Path
 
     from tqdm import tqdm
 
     from voicereward import experiments
-    from voicereward.dqn import DQNConfig
     from voicereward.experiment_report import settings_json, summarise, write_report
     from voicereward.experiment_store import ResultStore
 
     specs = experiments.plan_grid(runs, episodes, optimizers, feedback, trainer)
-    base = DQNConfig()
+    base = experiments.base_config(nuisance, image_folder, train_images, test_images, threshold)
+    speech = {"snr_db": snr, "min_confidence": min_confidence, "flip_fraction": flip_fraction}
+    kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
     out_dir = Path(out)
     store = ResultStore(out_dir / "runs.sqlite")
     started = time.perf_counter()
     if report_only:
-        kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
-        source = experiments.build_feedback_source(kind, compute=False)
-        keys = experiments.grid_keys(specs, base, source.fingerprint)
+        source = experiments.build_feedback_source(kind, compute=False, **speech)
+        keys = experiments.grid_keys(specs, base, source.fingerprint, eval_split)
         computed = 0
     else:
-        kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
         clip_bar = tqdm(
             desc="voice clips", unit="clip", disable=as_json or kind != "voice", leave=False
         )
@@ -910,7 +1004,7 @@ def experiment_command(
             clip_bar.total = total
             clip_bar.update(done - clip_bar.n)
 
-        source = experiments.build_feedback_source(kind, on_clip=on_clip)
+        source = experiments.build_feedback_source(kind, on_clip=on_clip, **speech)
         clip_bar.close()
         bar = tqdm(total=len(specs) * episodes, unit="ep", disable=as_json, mininterval=1.0)
 
@@ -921,7 +1015,16 @@ def experiment_command(
             bar.set_postfix_str(f"runs {done}/{total}", refresh=False)
 
         result = experiments.run_experiment(
-            specs, store, base, backend, workers, batch_size, address, source, on_progress
+            specs,
+            store,
+            base,
+            backend,
+            workers,
+            batch_size,
+            address,
+            source,
+            on_progress,
+            eval_split,
         )
         bar.close()
         keys, computed = result.keys, result.computed
@@ -935,17 +1038,29 @@ def experiment_command(
             "time; parallel workers overlap)"
         )
     else:
-        how = (
-            f"{computed} in {seconds:.0f} s (load average "
-            f"{', '.join(f'{x:.1f}' for x in os.getloadavg())} at the end, "
-            f"{os.cpu_count()} cores)"
-        )
+        how = f"{computed} in {seconds:.0f} s ({_load_average()})"
+    images = base.task.images
     context = {
         "grid": f"{len(specs)} runs: {runs} per setting, {episodes} episodes each",
         "trainer": trainer,
+        "images": (
+            f"real images from {images.folder} (test fraction {images.test_fraction})"
+            if images.folder
+            else f"rendered, nuisance {images.nuisance:g}, {images.train_per_class} training "
+            f"and {images.test_per_class} held-out images per state"
+        ),
+        "convergence judged on": (
+            "held-out images (test)" if eval_split == "test" else "the training images (train)"
+        ),
+        "speech conditions": (
+            f"SNR {'clean' if snr is None else f'{snr:g} dB'}, confidence gate "
+            f"{'none' if min_confidence is None else min_confidence}, flipped signs "
+            f"{flip_fraction:.0%}"
+        ),
         "runs trained by this command": how,
         "hyperparameters": "Table 3 defaults of voicereward.dqn.DQNConfig",
         "threshold": base.convergence_threshold,
+        "eval_split": eval_split,
     }
     report = write_report(records, out_dir, context, missing=len(specs) - len(records))
     store.close()
@@ -967,4 +1082,108 @@ def experiment_command(
             else ""
         )
         click.echo(f"{len(specs) - len(records)} runs of this grid are not stored yet{hint}")
+    click.echo(f"wrote {report}")
+
+
+@experiment_command.command("sweep")
+@click.option(
+    "--levels",
+    default="0,0.05,0.1,0.2,0.3,0.5,1.0",
+    show_default=True,
+    help="Comma-separated nuisance levels of the rendered images.",
+)
+@click.option("--runs", default=10, show_default=True, help="Runs (seeds) per level and optimizer.")
+@click.option("--episodes", default=20_000, show_default=True, help="Episodes per run.")
+@click.option(
+    "--optimizers",
+    default=None,
+    callback=_comma_list(("sgd", "adam", "adagrad", "adadelta")),
+    help="Comma-separated optimizers [default: sgd,adam,adagrad,adadelta].",
+)
+@_with_options(_experiment_task_options[1:])
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default="difficulty-sweep",
+    show_default=True,
+    help="Report folder; its runs.sqlite stores every finished run (rerun to resume).",
+)
+@click.option(
+    "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
+)
+@click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
+@click.option(
+    "--batch-size",
+    default=64,
+    show_default=True,
+    help="At most this many runs of one optimizer (any levels) trained together.",
+)
+@friendly_errors
+def experiment_sweep_command(
+    levels: str,
+    runs: int,
+    episodes: int,
+    optimizers: list[str] | None,
+    train_images: int,
+    test_images: int,
+    threshold: float,
+    out: str,
+    report_only: bool,
+    workers: int | None,
+    batch_size: int,
+) -> None:
+    """Baseline convergence vs image nuisance, judged on held-out and training images; picks
+    the condition whose baseline rates are closest to the paper's."""
+    import time
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from voicereward import experiment_sweep, experiments
+    from voicereward.experiment_store import ResultStore
+
+    try:
+        level_list = [float(item) for item in levels.split(",") if item.strip()]
+    except ValueError as exc:
+        raise click.BadParameter(f"comma-separated numbers, got {levels!r}") from exc
+    base = experiments.base_config(None, None, train_images, test_images, threshold)
+    specs = experiment_sweep.plan_sweep(level_list, runs, episodes, optimizers, base)
+    out_dir = Path(out)
+    started = time.perf_counter()
+    with ResultStore(out_dir / "runs.sqlite") as store:
+        if report_only:
+            records = experiment_sweep.sweep_records(specs, store, base)
+            how = "none: rebuilt from the store with --report-only"
+        else:
+            bar = tqdm(total=len(specs) * episodes, unit="ep", mininterval=1.0)
+
+            def on_progress(done: int, total: int, new_episodes: int) -> None:
+                if bar.n == 0 and new_episodes == 0 and done:
+                    bar.total = (total - done) * episodes
+                bar.update(new_episodes)
+                bar.set_postfix_str(f"runs {done}/{total}", refresh=False)
+
+            records, computed = experiment_sweep.run_sweep(
+                specs, store, base, workers, batch_size, on_progress
+            )
+            bar.close()
+            how = f"{computed} in {time.perf_counter() - started:.0f} s ({_load_average()})"
+    context = {
+        "sweep": f"{len(specs)} runs: {runs} per level and optimizer, {episodes} episodes each",
+        "nuisance levels": ", ".join(f"{level:g}" for level in sorted(set(level_list))),
+        "images": f"rendered, {train_images} training and {test_images} held-out per state",
+        "runs trained by this command": how,
+        "hyperparameters": "Table 3 defaults of voicereward.dqn.DQNConfig",
+        "threshold": threshold,
+    }
+    missing = len(specs) - len(records["test"])
+    report = experiment_sweep.write_sweep_report(records, out_dir, context, missing)
+    for row in experiment_sweep.conditions(experiment_sweep.sweep_table(records)):
+        distance = "-" if row["distance"] is None else f"{row['distance']:.3f}"
+        click.echo(
+            f"nuisance {row['nuisance']:g} on {row['eval_split']}: distance to the paper "
+            f"{distance} ({row['runs']} runs per optimizer)"
+        )
+    if missing:
+        click.echo(f"{missing} runs of this sweep are not stored yet")
     click.echo(f"wrote {report}")

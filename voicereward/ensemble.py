@@ -32,16 +32,17 @@ seeds one by one up to floating-point noise (batched products sum in another ord
 single convolutions); ``tests/test_ensemble.py`` checks this against :func:`voicereward.dqn.train`.
 
 Limits: every run of an ensemble shares the optimizer, learning rate, gamma, target sync,
-network shape, task and images (they may differ in seed, feedback schedule and episodes);
-no replay buffer and no periodic evaluation (``replay_size=0``, ``eval_every=0``, the
-paper's setting).
+network shape and task model (they may differ in seed, feedback schedule, episodes and
+images: runs of different image sets draw from their own part of one concatenated bank, so
+e.g. every nuisance level of a difficulty sweep trains in one ensemble); no replay buffer and
+no periodic evaluation (``replay_size=0``, ``eval_every=0``, the paper's setting).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -58,7 +59,7 @@ from voicereward.dqn import (
     is_converged,
     make_optimizer,
 )
-from voicereward.env import TableTaskConfig, load_images, transition
+from voicereward.env import ImageConfig, TableTaskConfig, load_images, transition
 from voicereward.errors import UserError
 from voicereward.feedback import FeedbackTrainer
 from voicereward.images import STATES, TableImages
@@ -79,6 +80,7 @@ _CHANNELWISE = (
 
 # Fields that may differ between the runs of one ensemble; all others must be equal.
 PER_RUN_FIELDS = ("seed", "feedback", "episodes")
+# ... and the task's images (``task.images``), each run drawing from its own image set.
 
 
 class StackedQNetworks:
@@ -277,14 +279,19 @@ def check_compatible(configs: Sequence[DQNConfig]) -> None:
     """Raise :class:`UserError` unless these runs can share one ensemble."""
     if not configs:
         raise UserError("an ensemble needs at least one run")
+    first = configs[0]
     shared = [
-        dataclasses.replace(c, **{f: getattr(configs[0], f) for f in PER_RUN_FIELDS})
+        dataclasses.replace(
+            c,
+            task=dataclasses.replace(c.task, images=first.task.images),
+            **{f: getattr(first, f) for f in PER_RUN_FIELDS},
+        )
         for c in configs
     ]
     if any(s != shared[0] for s in shared):
         raise UserError(
-            f"runs of one ensemble may differ only in {', '.join(PER_RUN_FIELDS)}; "
-            "group them by optimizer and hyperparameters"
+            f"runs of one ensemble may differ only in {', '.join(PER_RUN_FIELDS)} and their "
+            "images; group them by optimizer and hyperparameters"
         )
     if configs[0].replay_size or configs[0].eval_every:
         raise UserError("the ensemble trainer needs replay_size=0 and eval_every=0")
@@ -351,14 +358,16 @@ def compact(
 def train_ensemble(
     configs: Sequence[DQNConfig],
     trainers: Sequence[FeedbackTrainer | None] | None = None,
-    images: TableImages | None = None,
+    images: TableImages | Mapping[ImageConfig, TableImages] | None = None,
     on_episodes: Callable[[int], None] | None = None,
 ) -> list[TrainResult]:
     """Train several runs at once; each result equals ``dqn.train(config, trainer, images)``.
 
     :param configs: the runs (see :func:`check_compatible` for what they must share)
     :param trainers: one feedback trainer per run (``None`` where its schedule is ``none``)
-    :param images: train/test images; by default ``configs[0].task.images``
+    :param images: train/test images of every run, or of each image configuration (runs
+        whose ``task.images`` is not in the mapping load theirs); by default each run's
+        ``task.images``
     :param on_episodes: called with the number of episodes finished (over all runs) since the
         previous call, for a progress display
     :return: one :class:`~voicereward.dqn.TrainResult` per run, in order. ``seconds`` is the
@@ -370,9 +379,31 @@ def train_ensemble(
         raise UserError("give one trainer per run")
     first = configs[0]
     task, size = first.task, len(configs)
-    images = images or load_images(task.images)
-    bank = images.train
-    streams = [_RunStreams(c, [bank.indices_of(s) for s in range(len(STATES))]) for c in configs]
+    # One training bank for all runs: each image set's train images, concatenated; a run
+    # draws from its own set's part (the same draws as alone: only the offset differs).
+    if isinstance(images, TableImages):
+        given = {c.task.images: images for c in configs}
+    else:
+        given = dict(images or {})
+    image_sets: dict[ImageConfig, TableImages] = {}
+    for config in configs:
+        wanted = config.task.images
+        if wanted not in image_sets:
+            image_sets[wanted] = given[wanted] if wanted in given else load_images(wanted)
+    offsets, start = {}, 0
+    for image_config, image_set in image_sets.items():
+        offsets[image_config], start = start, start + len(image_set.train)
+    bank_images = np.concatenate([np.asarray(s.train.images) for s in image_sets.values()])
+    streams = [
+        _RunStreams(
+            c,
+            [
+                offsets[c.task.images] + image_sets[c.task.images].train.indices_of(s)
+                for s in range(len(STATES))
+            ],
+        )
+        for c in configs
+    ]
     for stream, trainer in zip(streams, trainers, strict=True):
         if stream.feedback_mask.any() and trainer is None:
             raise UserError(f"the {stream.config.feedback!r} schedule needs a trainer")
@@ -384,7 +415,7 @@ def train_ensemble(
     online = StackedQNetworks(members).requires_grad_()
     target = online.clone()
     optimizer = make_optimizer(first.optimizer, online.parameters(), first.learning_rate)
-    inputs = members[0].preprocess(torch.from_numpy(np.array(bank.images)))
+    inputs = members[0].preprocess(torch.from_numpy(bank_images))
     patches = online.first_layer_patches(inputs)  # one row per bank image
     image_size = tuple(inputs.shape[2:])
     state_levels = np.array(task.state_levels)
@@ -506,10 +537,16 @@ def train_ensemble(
         seconds = (time.perf_counter() - start) / size
         # Held-out evaluation on the preprocessed test bank: same greedy actions as
         # dqn.per_state_accuracy, without converting the images again for every run.
-        test_inputs = members[0].preprocess(torch.from_numpy(np.array(images.test.images)))
+        test_inputs = {
+            image_config: members[0].preprocess(torch.from_numpy(np.array(s.test.images)))
+            for image_config, s in image_sets.items()
+        }
         results = []
         for k, config in enumerate(configs):
-            accuracy = held_out_accuracy(finished[k], test_inputs, images.test.labels, task)
+            test = image_sets[config.task.images].test
+            accuracy = held_out_accuracy(
+                finished[k], test_inputs[config.task.images], test.labels, task
+            )
             results.append(
                 TrainResult(
                     config=config,

@@ -39,13 +39,18 @@ import os
 import queue
 import threading
 import time
+import zlib
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from voicereward.dqn import OPTIMIZERS, DQNConfig
+import numpy as np
+import torch
+
+from voicereward.dqn import OPTIMIZERS, DQNConfig, is_converged
+from voicereward.env import ImageConfig
 from voicereward.errors import UserError
 from voicereward.experiment_store import ResultStore, RunRecord
 from voicereward.feedback import FEEDBACK_KINDS, TRAINER_KINDS, FeedbackTrainer
@@ -65,6 +70,11 @@ PAPER_RUNS = 30
 """Runs per setting in the paper."""
 
 BACKENDS = ("local", "ray")
+
+EVAL_SPLITS = ("test", "train")
+"""Image splits a trained network is judged on: ``test`` (held-out images, our definition)
+and ``train`` (the images it trained on; most likely the paper's). Every run is evaluated on
+both, and each split's verdict is stored under its own key."""
 
 # Files whose code decides a run's outcome (their hash is stored with each run, for audit)
 # and the voice pipeline's files (their hash is stored with the clip cache).
@@ -86,6 +96,8 @@ class RunSpec:
     :param episodes: training episodes
     :param trainer: who gives feedback (``oracle``, ``text``, ``voice``); recorded as
         ``none`` for the baseline, which hears nobody
+    :param images: the run's images, when not the base configuration's (e.g. one nuisance
+        level of a difficulty sweep)
     """
 
     optimizer: str
@@ -93,6 +105,7 @@ class RunSpec:
     seed: int
     episodes: int
     trainer: str
+    images: ImageConfig | None = None
 
     @property
     def setting(self) -> tuple[str, str]:
@@ -101,12 +114,16 @@ class RunSpec:
 
     def config(self, base: DQNConfig) -> DQNConfig:
         """The run's full training configuration."""
+        task = (
+            base.task if self.images is None else dataclasses.replace(base.task, images=self.images)
+        )
         return dataclasses.replace(
             base,
             optimizer=self.optimizer,
             feedback=self.feedback,
             seed=self.seed,
             episodes=self.episodes,
+            task=task,
         )
 
 
@@ -148,14 +165,50 @@ def plan_grid(
     return specs
 
 
-def run_key(config: DQNConfig, source_fingerprint: dict[str, Any]) -> str:
-    """SHA-256 of a run's full configuration: every DQNConfig field (task, images, network
-    included) and the feedback source's fingerprint (trainer kind, pipeline)."""
-    canonical = json.dumps(
-        {"config": asdict(config), "feedback_source": source_fingerprint},
-        sort_keys=True,
-        default=str,
+def base_config(
+    nuisance: float | None = None,
+    images: str | None = None,
+    train_images: int = 200,
+    test_images: int = 100,
+    threshold: float = 0.95,
+) -> DQNConfig:
+    """Table 3's configuration under an experiment's task conditions.
+
+    :param nuisance: rendered images' nuisance level in [0, 1] (default: ``ImageConfig``'s)
+    :param images: a folder of real images (one sub-folder per state) instead of rendered ones
+    :param train_images: rendered training images per state
+    :param test_images: rendered held-out images per state
+    :param threshold: share of each state's images that must get the optimal action
+    """
+    from voicereward.env import TableTaskConfig
+
+    if images is not None and nuisance is not None:
+        raise UserError("--nuisance varies rendered images; leave it out with --images")
+    if nuisance is not None and not 0.0 <= nuisance <= 1.0:
+        raise UserError(f"--nuisance lies in [0, 1], got {nuisance}")
+    if not 0.0 < threshold <= 1.0:
+        raise UserError(f"--threshold is a share in (0, 1], got {threshold}")
+    if train_images < 1 or test_images < 1:
+        raise UserError("--train-images and --test-images must be at least 1")
+    image_config = ImageConfig(
+        folder=images, train_per_class=train_images, test_per_class=test_images
     )
+    if nuisance is not None:
+        image_config = dataclasses.replace(image_config, nuisance=nuisance)
+    return DQNConfig(convergence_threshold=threshold, task=TableTaskConfig(images=image_config))
+
+
+def run_key(config: DQNConfig, source_fingerprint: dict[str, Any], eval_split: str = "test") -> str:
+    """SHA-256 of a run's full configuration: every DQNConfig field (task, images, network,
+    convergence threshold included), the feedback source's fingerprint (trainer kind,
+    pipeline, speech conditions) and the split the verdict is judged on (``test`` adds
+    nothing, so stores made before the split was an option keep their keys)."""
+    if eval_split not in EVAL_SPLITS:
+        raise UserError(f"unknown eval split {eval_split!r}; use one of {', '.join(EVAL_SPLITS)}")
+    fields: dict[str, Any] = {"config": asdict(config), "feedback_source": source_fingerprint}
+    if eval_split != "test":
+        fields["eval_split"] = eval_split
+    canonical = json.dumps(fields, sort_keys=True, default=str)
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
@@ -198,6 +251,7 @@ class FeedbackSource:
     :param values: ``text``: phrase -> sentiment score; ``voice``: ``"voice\\ttext"`` ->
         the pipeline's feedback value, or None when the pipeline understood nothing
     :param fingerprint: what the values depend on (part of every run's key)
+    :param flip_fraction: share of feedbacks whose sign is flipped (adversarial; 0: none)
     """
 
     kind: str
@@ -205,18 +259,24 @@ class FeedbackSource:
     voices: list[str] = field(default_factory=list)
     values: dict[str, float | None] = field(default_factory=dict)
     fingerprint: dict[str, Any] = field(default_factory=dict)
+    flip_fraction: float = 0.0
 
     def trainer(self, seed: int) -> FeedbackTrainer:
-        """The run's trainer: the same draws as ``feedback.make_trainer(kind, seed)``."""
-        from voicereward.feedback import OracleTrainer, TextTrainer, VoiceTrainer
+        """The run's trainer: the same draws as ``feedback.make_trainer(kind, seed)``, its
+        signs flipped by a :class:`~voicereward.feedback.SignFlipTrainer` when asked."""
+        from voicereward.feedback import OracleTrainer, SignFlipTrainer, TextTrainer, VoiceTrainer
 
         phrases = [_Phrase(text, label) for text, label in self.phrases]
         if self.kind == "oracle":
-            return OracleTrainer()
-        if self.kind == "text":
-            return TextTrainer(self.values.__getitem__, phrases, seed)
-        cache = {tuple(key.split("\t", 1)): value for key, value in self.values.items()}
-        return VoiceTrainer(_not_precomputed, _not_precomputed, phrases, self.voices, seed, cache)
+            trainer: FeedbackTrainer = OracleTrainer()
+        elif self.kind == "text":
+            trainer = TextTrainer(self.values.__getitem__, phrases, seed)
+        else:
+            cache = {tuple(key.split("\t", 1)): value for key, value in self.values.items()}
+            trainer = VoiceTrainer(
+                _not_precomputed, _not_precomputed, phrases, self.voices, seed, cache
+            )
+        return SignFlipTrainer(trainer, self.flip_fraction, seed) if self.flip_fraction else trainer
 
 
 @dataclass(frozen=True)
@@ -255,8 +315,15 @@ def clip_cache_dir() -> Path:
     return Path(root) / "clips"
 
 
-def _pipeline_config(kind: str) -> dict[str, Any]:
-    """The configuration a trainer kind's values come from (file hashes, no model loaded)."""
+def _pipeline_config(
+    kind: str, snr_db: float | None = None, min_confidence: float | None = None
+) -> dict[str, Any]:
+    """The configuration a trainer kind's values come from (file hashes, no model loaded).
+
+    The speech conditions appear only when set, so the clean, ungated pipeline keeps the
+    cache file and run keys it had before they were options."""
+    if kind != "voice" and (snr_db is not None or min_confidence is not None):
+        raise UserError("--snr and --min-confidence are speech conditions: use --trainer voice")
     if kind == "oracle":
         return {"trainer": "oracle", "value": 1.0}
     from voicereward.corpora import DATASET_PATH
@@ -273,10 +340,14 @@ def _pipeline_config(kind: str) -> dict[str, Any]:
     if kind == "voice":
         from voicereward import tts
 
+        speech: dict[str, float] = {} if snr_db is None else {"snr_db": snr_db}
+        if min_confidence is not None:
+            speech["min_confidence"] = min_confidence
         return config | {
             "pipeline": "tts.synthesize -> reward.to_reward (default ASR: whisper)",
             "voices": list(tts.DEFAULT_VOICES),
             "tts": {"rate": tts.DEFAULT_RATE, "pitch": tts.DEFAULT_PITCH},
+            **speech,
         }
     raise UserError(f"unknown trainer {kind!r}; use one of {', '.join(TRAINER_KINDS)}")
 
@@ -286,6 +357,9 @@ def build_feedback_source(
     cache_dir: Path | None = None,
     on_clip: Callable[[int, int], None] | None = None,
     compute: bool = True,
+    snr_db: float | None = None,
+    min_confidence: float | None = None,
+    flip_fraction: float = 0.0,
 ) -> FeedbackSource:
     """Precompute a trainer kind's feedback values (voice: every clip, cached on disk).
 
@@ -297,10 +371,19 @@ def build_feedback_source(
     :param cache_dir: clip cache folder (default :func:`clip_cache_dir`)
     :param on_clip: progress, called with (clips done, clips in all) while computing clips
     :param compute: ``False``: use cached clips only, raise if some are missing
+    :param snr_db: voice: mix white noise into every clip at this SNR (``None``: clean). Each
+        clip gets its own fixed noise (seeded by voice, phrase and SNR), so a clip drawn twice
+        sounds the same, as in the clean pipeline
+    :param min_confidence: voice: the pipeline's confidence gate (``VoiceFeedback``'s
+        ``min_confidence``): a transcript below it gives no feedback
+    :param flip_fraction: flip the sign of this share of feedbacks (an adversarial trainer)
     """
-    config = _pipeline_config(kind)
+    if not 0.0 <= flip_fraction <= 1.0:
+        raise UserError(f"--flip-fraction is a share in [0, 1], got {flip_fraction}")
+    config = _pipeline_config(kind, snr_db, min_confidence)
+    flip = {"flip_fraction": flip_fraction} if flip_fraction else {}
     if kind == "oracle":
-        return FeedbackSource("oracle", fingerprint=config)
+        return FeedbackSource("oracle", fingerprint=config | flip, flip_fraction=flip_fraction)
     from voicereward.corpora import load_dataset
 
     phrases = [(p.text, p.label) for p in load_dataset()]
@@ -321,7 +404,8 @@ def build_feedback_source(
                 "`voicereward reward` on a clip, or use --trainer text or oracle"
             )
     values_hash = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
-    return FeedbackSource(kind, phrases, voices, values, config | {"values": values_hash})
+    fingerprint = config | {"values": values_hash} | flip
+    return FeedbackSource(kind, phrases, voices, values, fingerprint, flip_fraction)
 
 
 def _clip_values(
@@ -359,12 +443,17 @@ def _clip_values(
             "run the experiment without --report-only to compute them"
         )
     if missing:
-        from voicereward.audio import SAMPLE_RATE
+        from voicereward.audio import SAMPLE_RATE, add_noise
         from voicereward.reward import to_reward
 
+        snr_db, gate = config.get("snr_db"), config.get("min_confidence")
+        options = {} if gate is None else {"min_confidence": gate}
         for done, key in enumerate(missing, 1):
             voice, text = key.split("\t", 1)
-            value = to_reward(tts.synthesize(text, voice), SAMPLE_RATE)
+            audio = tts.synthesize(text, voice)
+            if snr_db is not None:  # a stable per-clip noise seed (str hash() is not)
+                audio = add_noise(audio, snr_db, zlib.crc32(f"{key}\t{snr_db:g}".encode()))
+            value = to_reward(audio, SAMPLE_RATE, **options)
             values[key] = None if value is None else float(value)
             if done % 20 == 0 or done == len(missing):  # keep progress if interrupted
                 payload = {"config": config, "pipeline_code": cached["pipeline_code"]}
@@ -383,13 +472,32 @@ def _write_json_atomic(path: Path, payload: Any) -> None:
 
 @dataclass
 class BatchJob:
-    """A batch of compatible runs for one worker."""
+    """A batch of compatible runs for one worker; ``keys`` holds each run's key per split."""
 
     base: DQNConfig
     specs: list[RunSpec]
-    keys: list[str]
+    keys: list[dict[str, str]]
     source: FeedbackSource
     code_fingerprint: str
+
+
+class _Tally:
+    """A trainer that counts what it told the agent: feedback of the right sign (positive
+    when the target was reached, negative otherwise), of the wrong sign, zero, or none."""
+
+    def __init__(self, trainer: FeedbackTrainer) -> None:
+        self.trainer, self.label = trainer, trainer.label
+        self.counts = {"right_sign": 0, "wrong_sign": 0, "zero": 0, "none": 0}
+
+    def __call__(self, target_reached: bool) -> float | None:
+        value = self.trainer(target_reached)
+        if value is None:
+            self.counts["none"] += 1
+        elif value == 0:
+            self.counts["zero"] += 1
+        else:
+            self.counts["right_sign" if (value > 0) == target_reached else "wrong_sign"] += 1
+        return value
 
 
 class _Throttled:
@@ -416,19 +524,43 @@ def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
     :param job: the runs and what they need
     :param progress: a queue-like object (``put(n)``) that receives finished episode counts
     """
-    from voicereward.ensemble import train_ensemble
+    from voicereward.ensemble import held_out_accuracy, train_ensemble
+    from voicereward.env import load_images
 
     configs = [spec.config(job.base) for spec in job.specs]
     trainers = [
-        None if spec.feedback == "none" else job.source.trainer(spec.seed) for spec in job.specs
+        None if spec.feedback == "none" else _Tally(job.source.trainer(spec.seed))
+        for spec in job.specs
     ]
+    images = {c.task.images: load_images(c.task.images) for c in configs}
     report = _Throttled(progress)
-    results = train_ensemble(configs, trainers, on_episodes=report)
+    results = train_ensemble(configs, trainers, images, on_episodes=report)
     report.flush()
-    return [
-        RunRecord.from_result(key, spec.trainer, result, job.code_fingerprint)
-        for key, spec, result in zip(job.keys, job.specs, results, strict=True)
-    ]
+    train_inputs = {
+        image_config: results[0].q_network.preprocess(torch.from_numpy(np.array(s.train.images)))
+        for image_config, s in images.items()
+    }
+    records = []
+    for keys, spec, result, trainer in zip(job.keys, job.specs, results, trainers, strict=True):
+        config = result.config
+        train = images[config.task.images].train
+        accuracy = {
+            "test": result.per_state_accuracy,
+            "train": held_out_accuracy(
+                result.q_network, train_inputs[config.task.images], train.labels, config.task
+            ),
+        }
+        signs = {} if trainer is None else {"feedback_signs": trainer.counts}
+        for split, key in keys.items():
+            judged = dataclasses.replace(
+                result,
+                per_state_accuracy=accuracy[split],
+                converged=is_converged(accuracy[split], config.convergence_threshold),
+            )
+            record = RunRecord.from_result(key, spec.trainer, judged, job.code_fingerprint)
+            record.summary |= {"eval_split": split, "accuracy_by_split": accuracy, **signs}
+            records.append(record)
+    return records
 
 
 # --- backends --------------------------------------------------------------------------------
@@ -507,13 +639,20 @@ class ExperimentRun:
     seconds: float
 
 
-def grid_keys(specs: Sequence[RunSpec], base: DQNConfig, fingerprint: dict[str, Any]) -> list[str]:
-    """Each run's store key. A baseline run hears nobody: its key leaves the trainer out, so
-    grids with different trainer kinds share their baseline runs."""
+def grid_keys(
+    specs: Sequence[RunSpec],
+    base: DQNConfig,
+    fingerprint: dict[str, Any],
+    eval_split: str = "test",
+) -> list[str]:
+    """Each run's store key for the verdict on ``eval_split``. A baseline run hears nobody:
+    its key leaves the trainer out, so grids with different trainer kinds share their
+    baseline runs."""
     return [
         run_key(
             spec.config(base),
             {"trainer": "none"} if spec.trainer == "none" else fingerprint,
+            eval_split,
         )
         for spec in specs
     ]
@@ -529,8 +668,12 @@ def run_experiment(
     address: str | None = None,
     source: FeedbackSource | None = None,
     on_progress: Callable[[int, int, int], None] | None = None,
+    eval_split: str = "test",
 ) -> ExperimentRun:
     """Run the grid's missing runs and return all of its records from the store.
+
+    Every trained run is judged on both :data:`EVAL_SPLITS` and stored once per split; the
+    records returned are those of ``eval_split``.
 
     :param specs: the grid (:func:`plan_grid`)
     :param store: where finished runs go, one transaction each, as they finish
@@ -541,6 +684,7 @@ def run_experiment(
     :param address: Ray cluster address (``ray`` backend; default: start a local instance)
     :param source: the feedback source of the grid's trainer kind (built if not given)
     :param on_progress: called with (runs done, runs in all, episodes done since last call)
+    :param eval_split: the split whose verdicts are returned (``test``: held-out images)
     """
     if backend not in BACKENDS:
         raise UserError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
@@ -550,9 +694,16 @@ def run_experiment(
         raise UserError("one experiment uses one trainer kind")
     kind = next(iter(kinds), "oracle")
     source = source or build_feedback_source(kind)
-    keys = grid_keys(specs, base, source.fingerprint)
+    split_keys = [
+        dict(zip(EVAL_SPLITS, ks, strict=True))
+        for ks in zip(
+            *(grid_keys(specs, base, source.fingerprint, split) for split in EVAL_SPLITS),
+            strict=True,
+        )
+    ]
+    keys = [k[eval_split] for k in split_keys]
     stored = store.keys()
-    todo = [(s, k) for s, k in zip(specs, keys, strict=True) if k not in stored]
+    todo = [(s, k) for s, k in zip(specs, split_keys, strict=True) if not set(k.values()) <= stored]
     total, done = len(specs), len(specs) - len(todo)
     started = time.perf_counter()
     if on_progress is not None:
@@ -564,7 +715,7 @@ def run_experiment(
         with lock:
             for record in records:
                 store.add(record)
-            done += len(records)
+            done += len(records) // len(EVAL_SPLITS)
             if on_progress is not None:
                 on_progress(done, total, 0)
 

@@ -12,7 +12,8 @@ having seen the next state (Algorithm 1: ``r_t <- r_t + f_t``):
 **Who: trainers.** A trainer is a callable ``trainer(target_reached) -> float | None``: a human
 who says a *positive* dataset phrase when the table is balanced and a *negative* one
 otherwise. ``None`` means the feedback was not understood: the agent then learns from the
-environment's reward alone, as in the paper. Three kinds, each labelled by what it really is:
+environment's reward alone, as in the paper. Three kinds, each labelled by what it really is
+(and :class:`SignFlipTrainer`, which turns any of them adversarial):
 
 - :class:`OracleTrainer`: exact +1 / -1, no language at all;
 - :class:`TextTrainer`: the sentiment score of the phrase *text* (no speech, no ASR);
@@ -202,6 +203,30 @@ class VoiceTrainer:
         text = pool[self.rng.integers(len(pool))]
         voice = self.voices[self.rng.integers(len(self.voices))]
         return self.clip_value(voice, text)
+
+
+class SignFlipTrainer:
+    """An adversarial trainer: another trainer whose feedback changes sign on a share of calls.
+
+    Each feedback is flipped with probability ``fraction``, drawn from the trainer's own
+    generator (so a run's flips are fixed by its seed); ``None`` (not understood) stays None.
+
+    :param trainer: the trainer whose feedback is flipped (e.g. :class:`OracleTrainer`)
+    :param fraction: probability that a feedback's sign is flipped, in [0, 1]
+    :param seed: seeds the flips
+    """
+
+    def __init__(self, trainer: FeedbackTrainer, fraction: float, seed: int = 0) -> None:
+        if not 0.0 <= fraction <= 1.0:
+            raise UserError(f"the flipped share of feedback is in [0, 1], got {fraction}")
+        self.trainer, self.fraction = trainer, fraction
+        self.rng = np.random.default_rng([seed, 2])  # apart from the run's other streams
+        self.label = f"{trainer.label}; sign flipped on {fraction:.0%} of feedbacks (adversarial)"
+
+    def __call__(self, target_reached: bool) -> float | None:
+        value = self.trainer(target_reached)
+        flip = self.rng.random() < self.fraction  # drawn every call: flips fixed by the seed
+        return None if value is None else (-value if flip else value)
 
 
 # --- default trainers, built from the project's own modules on demand ------------------------
