@@ -30,6 +30,8 @@ from voicereward.experiment_report import (
 )
 from voicereward.experiment_store import ResultStore, RunRecord
 from voicereward.experiments import (
+    EVAL_SPLITS,
+    base_config,
     build_feedback_source,
     grid_keys,
     plan_grid,
@@ -176,14 +178,14 @@ def test_a_grid_killed_with_sigkill_resumes_without_recomputing_or_losing_runs(t
         if db.exists():
             with sqlite3.connect(db) as connection:
                 stored_before = connection.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
-            if stored_before >= 2:
+            if stored_before >= 2:  # at least one run (two verdicts each)
                 break
     os.killpg(process.pid, signal.SIGKILL)  # the grid and its pool workers, mid-grid
     process.wait()
-    assert 2 <= stored_before < 8, "the kill should land mid-grid"
+    assert 2 <= stored_before < 16, "the kill should land mid-grid"
     with ResultStore(db) as store:
         survivors = {r.key: r.finished_at for r in store.get(sorted(store.keys()))}
-    assert len(survivors) >= stored_before
+    assert len(survivors) >= stored_before and len(survivors) % 2 == 0  # no half-stored run
 
     finished = subprocess.run(
         [sys.executable, str(script), str(db), episodes],
@@ -193,10 +195,10 @@ def test_a_grid_killed_with_sigkill_resumes_without_recomputing_or_losing_runs(t
         check=True,
     )
     computed, reused = map(int, finished.stdout.split())
-    assert reused == len(survivors) and computed + reused == 8
+    assert reused == len(survivors) // 2 and computed + reused == 8
     with ResultStore(db) as store:
         after = {r.key: r.finished_at for r in store.get(sorted(store.keys()))}
-    assert len(after) == 8
+    assert len(after) == 16
     assert all(after[key] == at for key, at in survivors.items())  # not recomputed
 
 
@@ -315,3 +317,64 @@ def test_ray_backend_gives_the_same_runs(tmp_path):
     assert [r.summary["steps"] for r in on_ray.records] == [
         r.summary["steps"] for r in local.records
     ]
+
+
+# --- the task's conditions --------------------------------------------------------------------
+
+
+def test_runs_that_differ_only_in_nuisance_or_eval_split_never_share_a_stored_result(tmp_path):
+    clean = base_config(0.0, None, 6, 4)
+    noisy = base_config(1.0, None, 6, 4)
+    specs = plan_grid(1, 10, ["adam"], ["none"], "oracle")
+    keys = {
+        (name, split): grid_keys(specs, base, ORACLE.fingerprint, split)[0]
+        for name, base in [("clean", clean), ("noisy", noisy)]
+        for split in EVAL_SPLITS
+    }
+    assert len(set(keys.values())) == 4
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        first = run_experiment(specs, store, clean, workers=1, source=ORACLE)
+        assert first.computed == 1 and len(store.keys()) == 2  # one training, two verdicts
+        on_train = run_experiment(specs, store, clean, workers=1, source=ORACLE, eval_split="train")
+        assert on_train.computed == 0  # the other split's verdict was stored with the training
+        other = run_experiment(specs, store, noisy, workers=1, source=ORACLE)
+        assert other.computed == 1 and len(store.keys()) == 4
+        (test_record,), (train_record,) = first.records, on_train.records
+    assert test_record.key != train_record.key
+    accuracy = test_record.summary["accuracy_by_split"]
+    assert accuracy == train_record.summary["accuracy_by_split"]
+    for record, split in [(test_record, "test"), (train_record, "train")]:
+        assert record.summary["eval_split"] == split
+        assert record.summary["per_state_accuracy"] == accuracy[split]
+        assert record.converged == all(v >= 0.95 for v in accuracy[split].values())
+    images = load_images(clean.task.images)
+    alone = train(specs[0].config(clean), images=images)
+    assert accuracy["test"] == alone.per_state_accuracy
+
+
+def test_the_threshold_and_speech_conditions_are_part_of_the_key():
+    base = base_config(None, None, 6, 4)
+    key = run_key(base, ORACLE.fingerprint)
+    assert run_key(base_config(None, None, 6, 4, threshold=0.9), ORACLE.fingerprint) != key
+    flipped = build_feedback_source("oracle", flip_fraction=0.1)
+    assert run_key(base, flipped.fingerprint) != key
+    # The default conditions keep the keys stores were made with before they were options.
+    assert base_config() == DQNConfig()
+    assert build_feedback_source("oracle", flip_fraction=0.0).fingerprint == ORACLE.fingerprint
+    with pytest.raises(UserError, match="speech conditions"):
+        build_feedback_source("oracle", snr_db=10.0)
+    with pytest.raises(UserError, match="--nuisance"):
+        base_config(0.1, "/some/folder")
+
+
+def test_runs_count_the_wrong_sign_feedbacks_their_trainer_gave(tmp_path):
+    specs = plan_grid(2, 12, ["sgd"], ["consec"], "oracle")
+    for fraction in (0.0, 1.0):
+        source = build_feedback_source("oracle", flip_fraction=fraction)
+        with ResultStore(tmp_path / "runs.sqlite") as store:
+            run = run_experiment(specs, store, TINY, workers=1, source=source)
+        for record in run.records:
+            signs, given = record.summary["feedback_signs"], record.summary["feedback_given"]
+            assert given == 12 and signs["none"] == signs["zero"] == 0
+            assert signs["wrong_sign"] == (given if fraction else 0)
+            assert signs["right_sign"] == given - signs["wrong_sign"]

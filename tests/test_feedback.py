@@ -9,6 +9,7 @@ from voicereward.errors import UserError
 from voicereward.feedback import (
     FeedbackSchedule,
     OracleTrainer,
+    SignFlipTrainer,
     TextTrainer,
     VoiceTrainer,
     make_trainer,
@@ -132,3 +133,23 @@ def test_trainers_need_both_polarities_and_known_kinds():
     with pytest.raises(UserError):
         make_trainer("telepathy")
     assert isinstance(make_trainer("oracle"), OracleTrainer)
+
+
+def test_sign_flip_trainer_flips_about_its_share_and_keeps_no_feedback_as_none():
+    flipped = SignFlipTrainer(OracleTrainer(), 0.3, seed=4)
+    values = [flipped(True) for _ in range(2000)]
+    assert set(values) == {1.0, -1.0}
+    assert 0.26 < values.count(-1.0) / len(values) < 0.34
+    again = SignFlipTrainer(OracleTrainer(), 0.3, seed=4)
+    assert [again(True) for _ in range(2000)] == values  # the flips are fixed by the seed
+    assert all(SignFlipTrainer(OracleTrainer(), 0.0)(False) == -1.0 for _ in range(50))
+
+    class NeverUnderstood:
+        label = "never understood"
+
+        def __call__(self, target_reached):
+            return None
+
+    assert SignFlipTrainer(NeverUnderstood(), 1.0)(True) is None
+    with pytest.raises(UserError, match=r"\[0, 1\]"):
+        SignFlipTrainer(OracleTrainer(), 1.5)

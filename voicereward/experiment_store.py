@@ -109,24 +109,32 @@ class ResultStore:
 
     def add(self, record: RunRecord) -> bool:
         """Store a run in its own transaction; False if its key was already stored."""
+        return self.add_together([record]) == 1
+
+    def add_together(self, records: list[RunRecord]) -> int:
+        """Store records in one transaction (e.g. one training's verdicts on each split, so
+        a kill never leaves half of them); return how many were new."""
+        added = 0
         with self._transaction():
-            cursor = self._connection.execute(
-                "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    record.key,
-                    record.optimizer,
-                    record.feedback,
-                    record.trainer,
-                    record.seed,
-                    record.episodes,
-                    int(record.converged),
-                    json.dumps(record.summary),
-                    record.episode_losses.astype(np.float32).tobytes(),
-                    record.code_fingerprint,
-                    time.time(),
-                ),
-            )
-        return cursor.rowcount == 1
+            for record in records:
+                cursor = self._connection.execute(
+                    "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        record.key,
+                        record.optimizer,
+                        record.feedback,
+                        record.trainer,
+                        record.seed,
+                        record.episodes,
+                        int(record.converged),
+                        json.dumps(record.summary),
+                        record.episode_losses.astype(np.float32).tobytes(),
+                        record.code_fingerprint,
+                        time.time(),
+                    ),
+                )
+                added += cursor.rowcount
+        return added
 
     def get(self, keys: list[str]) -> list[RunRecord]:
         """The stored runs among ``keys``, in the order of ``keys`` (missing ones left out)."""

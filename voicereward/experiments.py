@@ -217,8 +217,9 @@ def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> li
 
     Each optimizer's runs are cut into equal parts, at least ``workers`` of them when there
     are that many runs, so the workers stay busy until the end. Within an optimizer the runs
-    are ordered by seed first, so every batch holds each setting's share of the seeds: the
-    batches finished by the time of an interruption still give balanced settings.
+    are ordered by seed first, so every batch holds each setting's share of the seeds, and
+    the optimizers take turns (first batches of each, then second ones): the batches finished
+    by the time of an interruption still give balanced settings of every optimizer.
     """
     if batch_size < 1:
         raise UserError("--batch-size must be at least 1")
@@ -230,8 +231,11 @@ def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> li
         group = sorted(group, key=lambda s: (s.seed, FEEDBACK_KINDS.index(s.feedback)))
         parts = max(math.ceil(len(group) / batch_size), min(workers, len(group)))
         size = math.ceil(len(group) / parts)
-        batches += [group[i : i + size] for i in range(0, len(group), size)]
-    return sorted(batches, key=len, reverse=True)  # longest first: less idle time at the end
+        batches += [
+            (turn, group[i : i + size]) for turn, i in enumerate(range(0, len(group), size))
+        ]
+    # Longest first (less idle time at the end), then taking turns; sorted() is stable.
+    return [batch for _, batch in sorted(batches, key=lambda b: (-len(b[1]), b[0]))]
 
 
 # --- feedback sources ------------------------------------------------------------------------
@@ -518,6 +522,19 @@ class _Throttled:
         self.pending, self.last = 0, time.monotonic()
 
 
+_IMAGES: dict[ImageConfig, Any] = {}
+
+
+def _worker_images(config: ImageConfig) -> Any:
+    """A worker's images of one configuration, loaded once per process: a sweep's batches
+    each need every nuisance level, more banks than the renderer's own cache keeps."""
+    from voicereward.env import load_images
+
+    if config not in _IMAGES:
+        _IMAGES[config] = load_images(config)
+    return _IMAGES[config]
+
+
 def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
     """Train a batch as one ensemble; return one record per run.
 
@@ -525,14 +542,13 @@ def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
     :param progress: a queue-like object (``put(n)``) that receives finished episode counts
     """
     from voicereward.ensemble import held_out_accuracy, train_ensemble
-    from voicereward.env import load_images
 
     configs = [spec.config(job.base) for spec in job.specs]
     trainers = [
         None if spec.feedback == "none" else _Tally(job.source.trainer(spec.seed))
         for spec in job.specs
     ]
-    images = {c.task.images: load_images(c.task.images) for c in configs}
+    images = {c.task.images: _worker_images(c.task.images) for c in configs}
     report = _Throttled(progress)
     results = train_ensemble(configs, trainers, images, on_episodes=report)
     report.flush()
@@ -713,8 +729,8 @@ def run_experiment(
     def on_records(records: list[RunRecord]) -> None:
         nonlocal done
         with lock:
-            for record in records:
-                store.add(record)
+            for start in range(0, len(records), len(EVAL_SPLITS)):  # one training's verdicts
+                store.add_together(records[start : start + len(EVAL_SPLITS)])
             done += len(records) // len(EVAL_SPLITS)
             if on_progress is not None:
                 on_progress(done, total, 0)
