@@ -177,7 +177,10 @@ def test_a_grid_killed_with_sigkill_resumes_without_recomputing_or_losing_runs(t
         time.sleep(0.3)
         if db.exists():
             with sqlite3.connect(db) as connection:
-                stored_before = connection.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+                try:
+                    stored_before = connection.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+                except sqlite3.OperationalError:  # the file exists, its table not yet
+                    continue
             if stored_before >= 2:  # at least one run (two verdicts each)
                 break
     os.killpg(process.pid, signal.SIGKILL)  # the grid and its pool workers, mid-grid

@@ -1187,3 +1187,118 @@ def experiment_sweep_command(
     if missing:
         click.echo(f"{missing} runs of this sweep are not stored yet")
     click.echo(f"wrote {report}")
+
+
+@experiment_command.command("feedback-errors")
+@click.option("--runs", default=30, show_default=True, help="Runs (seeds) per setting.")
+@click.option("--episodes", default=20_000, show_default=True, help="Episodes per run.")
+@click.option(
+    "--optimizers",
+    default="adam,sgd",
+    show_default=True,
+    callback=_comma_list(("sgd", "adam", "adagrad", "adadelta")),
+    help="Comma-separated optimizers.",
+)
+@_with_options(_experiment_task_options)
+@click.option(
+    "--eval-split",
+    type=click.Choice(["test", "train"]),
+    default="test",
+    show_default=True,
+    help="Images the convergence verdict is judged on: test (held-out) or train.",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default="feedback-errors",
+    show_default=True,
+    help="Report folder.",
+)
+@click.option(
+    "--store",
+    "store_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="The SQLite store of finished runs [default: OUT/runs.sqlite]; give a paper-matched "
+    "grid's store to reuse its baseline and clean-voice runs.",
+)
+@click.option(
+    "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
+)
+@click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
+@click.option(
+    "--batch-size",
+    default=64,
+    show_default=True,
+    help="At most this many runs of one optimizer trained together.",
+)
+@friendly_errors
+def experiment_feedback_errors_command(
+    runs: int,
+    episodes: int,
+    optimizers: list[str],
+    nuisance: float | None,
+    train_images: int,
+    test_images: int,
+    threshold: float,
+    eval_split: str,
+    out: str,
+    store_path: str | None,
+    report_only: bool,
+    workers: int | None,
+    batch_size: int,
+) -> None:
+    """What wrong feedback costs: Consec-VF with the oracle, the voice pipeline (clean, 10 dB,
+    10 dB gated) and sign-flipping trainers, with the wrong-sign feedbacks each gave."""
+    import time
+    from pathlib import Path
+
+    from voicereward import experiment_feedback_errors as errors
+    from voicereward import experiments
+    from voicereward.experiment_store import ResultStore
+
+    base = experiments.base_config(nuisance, None, train_images, test_images, threshold)
+    out_dir = Path(out)
+    started = time.perf_counter()
+
+    def on_condition(name: str) -> None:
+        click.echo(f"{name} ({time.perf_counter() - started:.0f} s)", err=True)
+
+    with ResultStore(store_path or out_dir / "runs.sqlite") as store:
+        records, trained = errors.run_feedback_errors(
+            store,
+            base,
+            runs=runs,
+            episodes=episodes,
+            optimizers=optimizers,
+            eval_split=eval_split,
+            workers=workers,
+            batch_size=batch_size,
+            compute=not report_only,
+            on_condition=None if report_only else on_condition,
+        )
+    images = base.task.images
+    context = {
+        "runs": f"{runs} per trainer and optimizer, {episodes} episodes each",
+        "images": f"rendered, nuisance {images.nuisance:g}, {images.train_per_class} training "
+        f"and {images.test_per_class} held-out per state",
+        "convergence": f"every state >= {threshold:.0%} optimal, judged on the "
+        + ("held-out images" if eval_split == "test" else "training images"),
+        "runs trained by this command": (
+            "none: rebuilt from the store with --report-only"
+            if report_only
+            else f"{trained} in {time.perf_counter() - started:.0f} s ({_load_average()})"
+        ),
+    }
+    expected = (1 + len(errors.TRAINER_CONDITIONS)) * runs * len(optimizers)
+    missing = expected - sum(len(r) for r in records.values())
+    report = errors.write_feedback_errors_report(records, out_dir, context, missing)
+    for row in errors.summarise_conditions(records):
+        click.echo(
+            f"{row['condition']:>34} {row['optimizer']:>5}: {row['converged']}/{row['runs']} "
+            f"converged, {row['wrong_sign_per_run']:.1f} wrong-sign and {row['none_per_run']:.1f}"
+            " missing feedbacks per run"
+        )
+    if missing:
+        click.echo(f"{missing} runs are not stored yet")
+    click.echo(f"wrote {report}")

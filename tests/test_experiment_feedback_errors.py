@@ -1,0 +1,51 @@
+"""The feedback-error comparison: trainers that err in known ways, their errors counted."""
+
+from voicereward.experiment_feedback_errors import (
+    BASELINE,
+    TRAINER_CONDITIONS,
+    TrainerCondition,
+    run_feedback_errors,
+    summarise_conditions,
+    write_feedback_errors_report,
+)
+from voicereward.experiment_store import ResultStore
+from voicereward.experiments import base_config, build_feedback_source
+
+TINY = base_config(None, None, 3, 2)
+CONDITIONS = (
+    TrainerCondition("oracle", "oracle"),
+    TrainerCondition("always flipped", "oracle", flip_fraction=1.0),
+)
+
+
+def test_the_conditions_are_the_issues_trainers_with_distinct_keys():
+    names = [c.name for c in TRAINER_CONDITIONS]
+    assert len(names) == 6 and len(set(names)) == 6
+    fingerprints = [
+        build_feedback_source("oracle", flip_fraction=c.flip_fraction).fingerprint
+        for c in TRAINER_CONDITIONS
+        if c.kind == "oracle"
+    ]
+    assert len({str(f) for f in fingerprints}) == 3
+
+
+def test_wrong_sign_feedbacks_are_counted_per_trainer_and_runs_are_reused(tmp_path):
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        records, trained = run_feedback_errors(
+            store, TINY, CONDITIONS, runs=2, episodes=8, optimizers=("adam",), workers=1
+        )
+        assert trained == 6 and list(records) == [BASELINE, "oracle", "always flipped"]
+        again, retrained = run_feedback_errors(
+            store, TINY, CONDITIONS, runs=2, episodes=8, optimizers=("adam",), compute=False
+        )
+        assert retrained == 0 and {k: len(v) for k, v in again.items()} == {k: 2 for k in records}
+    rows = {row["condition"]: row for row in summarise_conditions(records)}
+    assert rows["oracle"]["wrong_sign_per_run"] == 0
+    assert rows["oracle"]["feedback_signs"]["right_sign"] == 2 * 8  # consec: every episode
+    assert rows["always flipped"]["wrong_sign_per_run"] == 8
+    assert rows["always flipped"]["feedback_signs"]["wrong_sign"] == 16
+    assert "vs_baseline" in rows["oracle"] and "vs_baseline" not in rows[BASELINE]
+    report = write_feedback_errors_report(records, tmp_path / "out", {"runs": "2"})
+    text = report.read_text()
+    assert "| always flipped | adam |" in text and "| 16 |" in text
+    assert len(list((tmp_path / "out" / "runs").glob("*.json"))) == 6

@@ -1,0 +1,226 @@
+"""What feedback errors cost the learner: Consec-VF under trainers that err in known ways.
+
+Each :class:`TrainerCondition` is one trainer: the oracle (exact +/-1), the voice pipeline on
+clean speech, at 10 dB SNR, at 10 dB behind the confidence gate (``min_confidence``: it
+abstains instead of answering when the recogniser is unsure), and adversarial oracles whose
+sign is flipped on 10% and 30% of the feedbacks. Each runs Consec-VF with the chosen
+optimizers; the baseline (no feedback) is the reference. Every run counts the feedbacks it
+was actually given by sign (``feedback_signs``: right, wrong, zero, none), so the report
+shows the errors each trainer made beside what they cost: whether abstaining beats
+answering wrongly.
+
+The runs go to one store under their keys (speech conditions and flips included), so the
+clean-voice and baseline runs of a paper-matched grid in the same store are reused.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from voicereward.dqn import DQNConfig
+from voicereward.experiment_report import consec_vs_baseline, wilson_interval
+from voicereward.experiment_store import ResultStore, RunRecord
+from voicereward.experiments import (
+    FeedbackSource,
+    build_feedback_source,
+    grid_keys,
+    plan_grid,
+    run_experiment,
+)
+
+GATE = 0.5
+"""The confidence gate of the gated condition: Whisper's confidence is the geometric-mean
+token probability of the transcript, and the gate abstains below one half. Fixed in advance,
+not tuned on these runs (a calibrated gate is separate work)."""
+
+
+@dataclass(frozen=True)
+class TrainerCondition:
+    """One trainer of the comparison.
+
+    :param name: how the report names it
+    :param kind: ``oracle``, ``text`` or ``voice``
+    :param snr_db: voice: white noise at this SNR (``None``: clean)
+    :param min_confidence: voice: the confidence gate (``None``: none)
+    :param flip_fraction: share of feedbacks with a flipped sign
+    """
+
+    name: str
+    kind: str
+    snr_db: float | None = None
+    min_confidence: float | None = None
+    flip_fraction: float = 0.0
+
+    def source(
+        self, compute: bool = True, on_clip: Callable[[int, int], None] | None = None
+    ) -> FeedbackSource:
+        """This trainer's feedback source (voice clips computed once and cached)."""
+        return build_feedback_source(
+            self.kind,
+            on_clip=on_clip,
+            compute=compute,
+            snr_db=self.snr_db,
+            min_confidence=self.min_confidence,
+            flip_fraction=self.flip_fraction,
+        )
+
+
+TRAINER_CONDITIONS = (
+    TrainerCondition("oracle (exact +/-1)", "oracle"),
+    TrainerCondition("voice, clean", "voice"),
+    TrainerCondition("voice, 10 dB SNR", "voice", snr_db=10.0),
+    TrainerCondition(f"voice, 10 dB SNR, gate {GATE}", "voice", snr_db=10.0, min_confidence=GATE),
+    TrainerCondition("oracle, 10% of signs flipped", "oracle", flip_fraction=0.1),
+    TrainerCondition("oracle, 30% of signs flipped", "oracle", flip_fraction=0.3),
+)
+"""The comparison's trainers (issue 13, item 4)."""
+
+BASELINE = "no feedback (baseline)"
+
+
+def run_feedback_errors(
+    store: ResultStore,
+    base: DQNConfig,
+    conditions: Sequence[TrainerCondition] = TRAINER_CONDITIONS,
+    runs: int = 30,
+    episodes: int = 20_000,
+    optimizers: Sequence[str] = ("adam", "sgd"),
+    eval_split: str = "test",
+    workers: int | None = None,
+    batch_size: int = 64,
+    compute: bool = True,
+    on_condition: Callable[[str], None] | None = None,
+    on_progress: Callable[[int, int, int], None] | None = None,
+) -> tuple[dict[str, list[RunRecord]], int]:
+    """Train (or, with ``compute=False``, only read) the baseline and each trainer's
+    Consec-VF runs; return each condition's stored records and how many runs were trained.
+
+    :param on_condition: called with a condition's name before it runs (progress)
+    """
+    records: dict[str, list[RunRecord]] = {}
+    trained = 0
+    baseline = plan_grid(runs, episodes, optimizers, ["none"], "oracle")
+    plans = [(BASELINE, baseline, None)] + [
+        (c.name, plan_grid(runs, episodes, optimizers, ["consec"], c.kind), c) for c in conditions
+    ]
+    for name, specs, condition in plans:
+        if on_condition is not None:
+            on_condition(name)
+        source = build_feedback_source("oracle") if condition is None else condition.source(compute)
+        if compute:
+            result = run_experiment(
+                specs,
+                store,
+                base,
+                "local",
+                workers,
+                batch_size,
+                source=source,
+                on_progress=on_progress,
+                eval_split=eval_split,
+            )
+            records[name], trained = result.records, trained + result.computed
+        else:
+            records[name] = store.get(grid_keys(specs, base, source.fingerprint, eval_split))
+    return records, trained
+
+
+def summarise_conditions(records: dict[str, list[RunRecord]]) -> list[dict[str, Any]]:
+    """Per condition and optimizer: convergence (rate, Wilson interval), Fisher's test against
+    the baseline, and the feedbacks given by sign (mean per run and in all)."""
+    baseline = {}
+    for record in records.get(BASELINE, []):
+        baseline.setdefault(record.optimizer, []).append(record.converged)
+    rows = []
+    for name, runs in records.items():
+        by_optimizer: dict[str, list[RunRecord]] = {}
+        for record in runs:
+            by_optimizer.setdefault(record.optimizer, []).append(record)
+        for optimizer, group in by_optimizer.items():
+            converged = sum(r.converged for r in group)
+            signs = {"right_sign": 0, "wrong_sign": 0, "zero": 0, "none": 0}
+            for record in group:
+                for sign, count in record.summary.get("feedback_signs", {}).items():
+                    signs[sign] += count
+            row = {
+                "condition": name,
+                "optimizer": optimizer,
+                "runs": len(group),
+                "converged": converged,
+                "rate": converged / len(group),
+                "ci95": list(wilson_interval(converged, len(group))),
+                "feedback_signs": signs,
+                "wrong_sign_per_run": signs["wrong_sign"] / len(group),
+                "none_per_run": signs["none"] / len(group),
+                "given_per_run": float(np.mean([r.summary["feedback_given"] for r in group])),
+            }
+            reference = baseline.get(optimizer)
+            if name != BASELINE and reference:
+                row["vs_baseline"] = consec_vs_baseline(
+                    (converged, len(group)), (sum(reference), len(reference))
+                )
+            rows.append(row)
+    return rows
+
+
+def write_feedback_errors_report(
+    records: dict[str, list[RunRecord]],
+    out_dir: str | Path,
+    context: dict[str, Any],
+    missing: int = 0,
+) -> Path:
+    """Write ``report.md``, ``conditions.json`` and one JSON per run; return the report."""
+    out_dir = Path(out_dir)
+    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+    for index, (name, runs) in enumerate(records.items()):
+        for record in runs:
+            file = f"{index}-{record.optimizer}-{record.feedback}-seed{record.seed}.json"
+            payload = record.to_json() | {"condition": name}
+            (out_dir / "runs" / file).write_text(json.dumps(payload, indent=1) + "\n")
+    rows = summarise_conditions(records)
+    (out_dir / "conditions.json").write_text(json.dumps(rows, indent=1) + "\n")
+    table = [
+        "| Trainer | optimizer | converged (95% CI) | p vs baseline (one-sided, higher) | "
+        "p (one-sided, lower) | feedbacks given per run | wrong sign per run | no feedback "
+        "(abstained) per run | wrong-sign feedbacks in all |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        low, high = row["ci95"]
+        test = row.get("vs_baseline")
+        table.append(
+            f"| {row['condition']} | {row['optimizer']} | **{100 * row['rate']:.0f}%** "
+            f"{row['converged']}/{row['runs']} ({100 * low:.0f}-{100 * high:.0f}%) | "
+            + (f"{test['p_greater']:.3f} | {test['p_less']:.3f}" if test else "- | -")
+            + f" | {row['given_per_run']:.1f} | {row['wrong_sign_per_run']:.1f} | "
+            f"{row['none_per_run']:.1f} | {row['feedback_signs']['wrong_sign']} |"
+        )
+    lines = [
+        "# What feedback errors cost the learner",
+        "",
+        "Consec-VF (100 feedbacks in the first 100 episodes) with trainers that err in known "
+        "ways, beside the baseline without feedback. A feedback has the wrong sign when it is "
+        "negative although the table was balanced, or positive although it was not; 'no "
+        "feedback' is a feedback episode where the trainer gave nothing (not understood, or "
+        "gated).",
+        "",
+        *[f"- {k}: {v}" for k, v in context.items()],
+        f"- runs in this report: {sum(len(r) for r in records.values())}"
+        + (f" (**{missing} missing**)" if missing else ""),
+        "",
+        *table,
+        "",
+        "p: Fisher's exact test of the trainer's Consec-VF runs against the baseline runs of "
+        "the same optimizer (one-sided each way). Per-run summaries: `runs/` (the condition "
+        "in `condition`, the counts in `summary.feedback_signs`); all rows: `conditions.json`.",
+        "",
+    ]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines))
+    return path
