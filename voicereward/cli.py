@@ -122,7 +122,9 @@ def _split_list(value: str) -> list[str]:
 @click.option(
     "--voices",
     default=None,
-    help="Comma-separated espeak-ng voices (default: the built-in English voices).",
+    help="Comma-separated voices: espeak-ng names (en-us, en-gb+f3...) and/or the neural "
+    "hibari:heart and piper:joe (the latter with the piper extra). Default: the built-in "
+    "espeak-ng English voices.",
 )
 @click.option(
     "--snr",
