@@ -136,7 +136,8 @@ def converged_at_thresholds(
     records: Sequence[RunRecord], thresholds: Sequence[float] = SENSITIVITY_THRESHOLDS
 ) -> dict[tuple[str, str], list[int]]:
     """Per setting, how many runs would count as converged at each threshold: the worst
-    state's held-out accuracy of each run compared with the threshold, nothing retrained."""
+    state's accuracy (on the split the records were judged on) compared with the threshold,
+    nothing retrained."""
     counts: dict[tuple[str, str], list[int]] = {}
     for record in records:
         worst = min(record.summary["per_state_accuracy"].values())
@@ -366,10 +367,11 @@ def write_report(
         "# Reproduction of the paper's section 4.2 (Tables 4 and 5, Figure 3)",
         "",
         "Optimal-policy convergence: after training, the greedy policy takes the optimal "
-        f"action on at least {context.get('threshold', 0.95):.0%} of the held-out images of "
-        "every one of the 5 states.",
+        f"action on at least {context.get('threshold', 0.95):.0%} of the "
+        + ("training" if context.get("eval_split") == "train" else "held-out")
+        + " images of every one of the 5 states.",
         "",
-        *[f"- {k}: {v}" for k, v in context.items() if k != "threshold"],
+        *[f"- {k}: {v}" for k, v in context.items() if k not in ("threshold", "eval_split")],
         f"- runs in this report: {len(records)}" + (f" (**{missing} missing**)" if missing else ""),
         f"- training code fingerprint(s): {', '.join(code) or '-'}",
         "",
@@ -404,8 +406,9 @@ def write_report(
         "",
         "## Sensitivity to the convergence threshold",
         "",
-        "Runs that would count as converged if the threshold (share of each state's held-out "
-        "images with the optimal action) were another value; same trained networks.",
+        "Runs that would count as converged if the threshold (share of each state's images "
+        "with the optimal action, on the split above) were another value; same trained "
+        "networks.",
         "",
         "| Setting | runs | " + " | ".join(f"{t:.0%}" for t in SENSITIVITY_THRESHOLDS) + " |",
         "|---|---|" + "---|" * len(SENSITIVITY_THRESHOLDS),
@@ -416,7 +419,7 @@ def write_report(
             for s in summaries
         ],
         "",
-        "## Per-state held-out accuracy (mean over runs) and feedback",
+        "## Per-state accuracy (mean over runs, on the split above) and feedback",
         "",
         "| Setting | "
         + " | ".join(summaries[0].mean_state_accuracy if summaries else [])
