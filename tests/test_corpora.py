@@ -153,10 +153,12 @@ def test_dataset_has_50_per_label_from_all_three_sources(built):
     assert len(built) == 100
     assert Counter(p.label for p in built) == {1: 50, -1: 50}
     per_source = Counter((p.source, p.label) for p in built)
+    # The documented balance (README's dataset table), stated here rather than read from the
+    # code's constants: 25 classroom + 13 AFINN + 12 Hu & Liu per label.
     for label in (1, -1):
-        assert per_source["classroom", label] == corpora.CLASSROOM_PER_LABEL
-        assert per_source["afinn", label] == corpora.AFINN_PER_LABEL
-        assert per_source["huliu", label] == corpora.HULIU_PER_LABEL
+        assert per_source["classroom", label] == 25
+        assert per_source["afinn", label] == 13
+        assert per_source["huliu", label] == 12
 
 
 def test_dataset_rows_are_unique_speakable_and_consistent(built):

@@ -12,6 +12,7 @@ from voicereward.dqn import (
     QNetwork,
     is_converged,
     load_checkpoint,
+    make_optimizer,
     per_state_accuracy,
     save_checkpoint,
     train,
@@ -55,19 +56,41 @@ def test_an_untrained_network_is_not_converged():
     assert is_converged({"a": 0.95, "b": 1.0}, 0.95) and not is_converged({"a": 0.94}, 0.95)
 
 
-@pytest.mark.parametrize("optimizer", OPTIMIZERS)
-def test_every_optimizer_trains(optimizer):
-    result = train(easy(episodes=30, optimizer=optimizer), images=EASY_IMAGES)
-    assert result.steps >= 30
-    assert np.isfinite(result.episode_losses).all()
+def test_each_optimizer_name_builds_its_torch_optimizer_with_the_learning_rate():
+    expected = {
+        "sgd": torch.optim.SGD,
+        "adam": torch.optim.Adam,
+        "adagrad": torch.optim.Adagrad,
+        "adadelta": torch.optim.Adadelta,
+    }
+    assert OPTIMIZERS == tuple(expected)
+    for name, kind in expected.items():
+        optimizer = make_optimizer(name, QNetwork().parameters(), 0.0123)
+        assert type(optimizer) is kind, name
+        assert [group["lr"] for group in optimizer.param_groups] == [0.0123], name
+    with pytest.raises(UserError, match="unknown optimizer 'rmsprop'"):
+        make_optimizer("rmsprop", QNetwork().parameters(), 0.001)
+
+
+def test_every_optimizer_trains_and_training_uses_the_configured_one():
+    losses = {
+        name: train(easy(episodes=30, optimizer=name), images=EASY_IMAGES).episode_losses
+        for name in OPTIMIZERS
+    }
+    for name, curve in losses.items():
+        assert np.isfinite(curve).all(), name
+    # same seed, same first observations: only the optimizer's update makes the curves differ
+    assert len({curve.tobytes() for curve in losses.values()}) == len(OPTIMIZERS)
 
 
 def test_training_is_reproducible_by_seed():
     first = train(easy(episodes=40, seed=3), images=EASY_IMAGES)
     again = train(easy(episodes=40, seed=3), images=EASY_IMAGES)
     other = train(easy(episodes=40, seed=4), images=EASY_IMAGES)
+    faster = train(easy(episodes=40, seed=3, learning_rate=0.01), images=EASY_IMAGES)
     np.testing.assert_array_equal(first.episode_losses, again.episode_losses)
     assert not np.array_equal(first.episode_losses, other.episode_losses)
+    assert not np.array_equal(first.episode_losses, faster.episode_losses)  # lr is used
 
 
 def test_feedback_is_added_to_the_reward_in_scheduled_episodes_only():
@@ -117,10 +140,17 @@ def test_replay_buffer_option_trains_on_minibatches():
 def test_periodic_evaluation_records_the_first_convergence():
     result = train(easy(episodes=40, eval_every=20), images=EASY_IMAGES)
     assert [e["episode"] for e in result.evaluations] == [20, 40]
+    # the last evaluation sees the final network, as the final accuracy does
+    last = result.evaluations[-1]
+    assert last["per_state_accuracy"] == result.per_state_accuracy
+    assert last["converged"] == result.converged
+    first = next((e["episode"] for e in result.evaluations if e["converged"]), None)
     summary = result.summary()
-    for key in ("converged", "per_state_accuracy", "episodes", "seconds", "feedback_given"):
-        assert key in summary
-    assert summary["episodes"] == 40
+    assert summary["first_converged_episode"] == first
+    assert summary["converged"] == result.converged
+    assert summary["per_state_accuracy"] == result.per_state_accuracy
+    assert (summary["episodes"], summary["feedback_given"], summary["optimizer"]) == (40, 0, "adam")
+    assert summary["seconds"] > 0
 
 
 def test_checkpoint_round_trip(tmp_path):
@@ -149,7 +179,9 @@ def test_cli_train_smoke_run_writes_checkpoint_loss_curve_and_summary(tmp_path):
     summary = json.loads(result.output)
     assert summary["episodes"] == 30 and summary["feedback_given"] == 30
     assert set(summary["per_state_accuracy"]) == {"downdown", "down", "keep", "up", "upup"}
-    assert isinstance(summary["converged"], bool) and summary["seconds"] > 0
+    accuracy = summary["per_state_accuracy"]
+    assert summary["converged"] is all(v >= 0.95 for v in accuracy.values())
+    assert summary["seconds"] > 0
     assert (out / "loss_curve.png").stat().st_size > 1000
     assert json.loads((out / "summary.json").read_text())["seed"] == 1
     assert load_checkpoint(out / "q_network.safetensors").config == DQNConfig().network

@@ -53,7 +53,14 @@ def assert_same_run(together, alone) -> None:
         )
 
 
-@pytest.mark.parametrize("optimizer", OPTIMIZERS)
+# The paper's grid runs Prdc-VF with SGD and Adam only; for Adagrad and Adadelta the faster
+# different-lengths test below covers batched == sequential on the grid's schedules.
+GRID_OPTIMIZERS = [
+    o if o in ("sgd", "adam") else pytest.param(o, marks=pytest.mark.slow) for o in OPTIMIZERS
+]
+
+
+@pytest.mark.parametrize("optimizer", GRID_OPTIMIZERS)
 def test_batched_runs_equal_sequential_runs(optimizer):
     configs = grid_runs(optimizer)
     batched = train_ensemble(configs, [trainer_for(c) for c in configs], IMAGES)

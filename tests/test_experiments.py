@@ -208,12 +208,17 @@ def test_a_grid_killed_with_sigkill_resumes_without_recomputing_or_losing_runs(t
 # --- the report -------------------------------------------------------------------------------
 
 
+def wilson_by_formula(converged: int, runs: int) -> tuple[float, float]:
+    """The 95% Wilson score interval by its closed form (not the project's function)."""
+    z, rate = 1.959964, converged / runs
+    centre = (rate + z * z / (2 * runs)) / (1 + z * z / runs)
+    half = z * math.sqrt(rate * (1 - rate) / runs + z * z / (4 * runs * runs)) / (1 + z * z / runs)
+    return centre - half, centre + half
+
+
 def test_statistics_match_known_values():
     # Wilson by its formula; Fisher one-sided by the hypergeometric tail, computed here.
-    z, n, rate = 1.959964, 30, 24 / 30
-    centre = (rate + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(rate * (1 - rate) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    assert wilson_interval(24, 30) == pytest.approx((centre - half, centre + half), abs=1e-6)
+    assert wilson_interval(24, 30) == pytest.approx(wilson_by_formula(24, 30), abs=1e-6)
     assert paper_converged(96) == 29 and paper_converged(86) == 26 and paper_converged(43) == 13
     tail = (math.comb(51, 29) * math.comb(9, 1) + math.comb(51, 30)) / math.comb(60, 30)
     p = consec_vs_baseline((29, 30), (22, 30))
@@ -237,18 +242,25 @@ def test_the_claim_verdict_follows_the_evidence():
 
 
 def test_the_report_writes_tables_figures_and_per_run_json(tmp_path):
-    records = [
-        record("sgd", f, i, converged=i % 2 == 0) for f in ("none", "consec") for i in range(4)
-    ]
+    records = [record("sgd", "none", i, converged=i % 2 == 0) for i in range(4)]
+    records += [record("sgd", "consec", i, converged=i < 3) for i in range(4)]  # asymmetric CI
     path = write_report(records, tmp_path, {"trainer": "oracle"}, missing=1)
     text = path.read_text()
-    assert "| sgd | **50%** 2/4" in text and "80%" in text  # ours beside the paper's
+    (low2, high2), (low3, high3) = wilson_by_formula(2, 4), wilson_by_formula(3, 4)
+    # ours (with its interval) beside the paper's, in Table 4 and in Table 5
+    none_cell = f"**50%** 2/4 ({100 * low2:.0f}-{100 * high2:.0f}%) | 80%"
+    consec_cell = f"**75%** 3/4 ({100 * low3:.0f}-{100 * high3:.0f}%) | 86%"
+    assert f"| sgd | {none_cell} | {consec_cell} | not run | 80% |" in text
+    assert f"| sgd | {none_cell} | {consec_cell} |\n" in text
     assert "1 missing" in text and "Fisher" in text
     assert (tmp_path / "loss_sgd.png").stat().st_size > 0
     assert (tmp_path / "loss_sgd_consec.png").exists()
     assert len(list((tmp_path / "runs").glob("*.json"))) == 8
     settings = json.loads((tmp_path / "settings.json").read_text())["settings"]
-    assert settings[0] | {"ci95": None} == {
+    none, consec = settings
+    assert none["ci95"] == pytest.approx(wilson_by_formula(2, 4), abs=1e-6)
+    assert consec["ci95"] == pytest.approx(wilson_by_formula(3, 4), abs=1e-6)
+    assert none | {"ci95": None} == {
         "optimizer": "sgd",
         "feedback": "none",
         "runs": 4,
@@ -257,6 +269,7 @@ def test_the_report_writes_tables_figures_and_per_run_json(tmp_path):
         "ci95": None,
         "paper_rate": 0.8,
     }
+    assert (consec["converged"], consec["rate"], consec["paper_rate"]) == (3, 0.75, 0.86)
 
 
 def test_threshold_sensitivity_counts_runs_by_their_worst_state(tmp_path):
@@ -300,7 +313,14 @@ def test_cli_experiment_trains_reports_and_prints_json(tmp_path):
     ]
     assert (out / "report.md").exists()
     again = CliRunner().invoke(main, [*args[:-1], "--report-only"])
-    assert again.exit_code == 0 and "adagrad consec: " in again.output
+    assert again.exit_code == 0
+    for setting, paper in zip(settings, ("43%", "56%"), strict=True):
+        converged = setting["converged"]
+        low, high = wilson_by_formula(converged, 1)
+        assert (
+            f"adagrad {setting['feedback']:>6}: {converged}/1 converged ({converged:.0%}, "
+            f"95% CI {low:.0%}-{high:.0%}; paper {paper})"
+        ) in again.output
     bad = CliRunner().invoke(main, ["experiment", "--optimizers", "adagrad", "--feedback", "prdc"])
     assert bad.exit_code == 2 and "no setting" in bad.output
 

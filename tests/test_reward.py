@@ -1,7 +1,8 @@
-"""VoiceFeedback / to_reward: gating, no-feedback reasons, errors, thread-safety.
+"""VoiceFeedback's own logic: scaling, gating, no-feedback reasons, errors, thread-safety.
 
-Most tests use small stand-in engines so that they test this module's logic; the end-to-end
-tests at the bottom run the real embedded models on synthesized speech.
+Every test here uses small stand-in engines (``FakeASR``, ``FakeSentiment``) so that it tests
+this module's logic alone; the real embedded models on synthesized speech are run by
+``test_reward_cli.py``.
 """
 
 from __future__ import annotations
@@ -73,8 +74,8 @@ def test_confidence_gate_and_neutral_gate():
         min_magnitude=0.2,
     )
     low, neutral = feedback.batch([clip(16000), clip(16001)], sample_rate=SAMPLE_RATE)
-    assert low.reward is None and "confidence" in low.reason
-    assert neutral.reward is None and "neutral" in neutral.reason
+    assert low.reward is None and low.reason == "ASR confidence 0.20 below 0.50"
+    assert neutral.reward is None and neutral.reason == "neutral: |score| 0.05 below 0.20"
     assert neutral.score == pytest.approx(0.05)
 
 

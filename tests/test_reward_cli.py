@@ -48,7 +48,8 @@ def test_reward_json_gives_one_record_per_file(synthesized):
     assert [r["path"] for r in records] == paths
     assert records[0]["text"].lower().startswith("well done") and records[0]["reward"] > 0
     assert records[1]["reward"] < 0
-    assert {"score", "reason"} <= set(records[0])
+    for r in records:  # understood, so no reason; the default --scale is 1
+        assert r["reason"] is None and r["reward"] == pytest.approx(r["score"])
 
 
 def test_reward_of_a_file_that_is_not_audio_is_none_with_a_reason(tmp_path):
@@ -57,7 +58,8 @@ def test_reward_of_a_file_that_is_not_audio_is_none_with_a_reason(tmp_path):
     result = CliRunner().invoke(main, ["reward", "--json", str(text)])
     assert result.exit_code == 0, result.output
     [record] = _json_lines(result.output)
-    assert record["reward"] is None and record["text"] == "" and record["reason"]
+    assert record["reward"] is None and record["text"] == ""
+    assert record["reason"].startswith("invalid audio: ") and "notes.wav" in record["reason"]
 
 
 def test_snap_vocabulary_flag(synthesized):
@@ -72,6 +74,7 @@ def test_snap_vocabulary_flag(synthesized):
     assert other_engine.exit_code == 2 and "only the whisper engine" in other_engine.output
     out_of_range = runner.invoke(main, ["reward", "--snap-vocabulary", "2", "x.wav"])
     assert out_of_range.exit_code == 2
+    assert "--snap-vocabulary" in out_of_range.output and "0.0<=x<=1.0" in out_of_range.output
 
 
 def test_eval_on_a_manifest_prints_the_figures(synthesized):
@@ -80,8 +83,13 @@ def test_eval_on_a_manifest_prints_the_figures(synthesized):
     assert result.exit_code == 0, result.output
     figures = json.loads(result.output[result.output.index("{") :])
     assert figures["n"] == 2 and figures["sentiment_rate"] == 1.0
-    for key in ("asr_sentence_rate", "end_to_end_sign_rate", "none_rate", "by_condition"):
-        assert key in figures
+    # both clips give a reward of the right sign (test_reward_json_gives_one_record_per_file)
+    assert figures["end_to_end_sign_rate"] == 1.0 and figures["none_rate"] == 0.0
+    assert list(figures["by_voice_condition"]) == ["en-us/clean"]
+    only = figures["by_condition"]["clean"]  # one voice, one condition: the whole set
+    assert list(figures["by_condition"]) == ["clean"] and only["n"] == 2
+    for key in ("asr_sentence_rate", "sentiment_rate", "end_to_end_sign_rate", "none_rate"):
+        assert only[key] == figures[key], key
 
 
 def test_reward_reaches_every_engine_model_and_the_gate(synthesized, tmp_path):
