@@ -12,8 +12,8 @@ not ignored, files of this checkout), the script applies the change, runs
   update the list);
 - ``timeout``: the tests ran past ``--timeout`` (counted as not killed).
 
-Before the mutations, the named tests are run once on the unmutated copy: a kill only means
-something if they pass without it. The source tree itself is never modified.
+Before the mutations, each set of named tests is run once on the unmutated copy: a kill only
+means something if they pass without it. The source tree itself is never modified.
 
 Run (from the repository root, with the project's environment)::
 
@@ -45,7 +45,8 @@ class Mutation:
     :param file: the source file, relative to the repository root
     :param old: the text replaced (must occur exactly once)
     :param new: its replacement
-    :param tests: pytest arguments (files or node ids) that should fail with the bug
+    :param tests: pytest arguments (files, node ids, ``-k`` expressions) that should fail with
+        the bug
     """
 
     name: str
@@ -58,6 +59,10 @@ class Mutation:
 TRAIN_OPTIMIZER = (
     "optimizer = make_optimizer(config.optimizer, q_network.parameters(), config.learning_rate)"
 )
+
+# The report's tests without the two that start subprocesses or a Ray cluster (minutes, and
+# they never touch the report or the command's printing).
+REPORT_TESTS = ("tests/test_experiments.py", "-k", "not sigkill and not ray")
 
 MUTATIONS = (
     # --- the live server's upload cap ---
@@ -124,28 +129,28 @@ MUTATIONS = (
         "voicereward/experiment_report.py",
         "            low, high = cell.ci95\n            row += [",
         "            high, low = cell.ci95\n            row += [",
-        ("tests/test_experiments.py",),
+        REPORT_TESTS,
     ),
     Mutation(
         "settings.json's ci95 is [0, 1]",
         "voicereward/experiment_report.py",
         '"ci95": list(s.ci95),',
         '"ci95": [0.0, 1.0],',
-        ("tests/test_experiments.py",),
+        REPORT_TESTS,
     ),
     Mutation(
         "the Wilson interval at 90% instead of 95%",
         "voicereward/experiment_report.py",
         'proportion_ci(0.95, method="wilson")',
         'proportion_ci(0.90, method="wilson")',
-        ("tests/test_experiments.py",),
+        REPORT_TESTS,
     ),
     Mutation(
         "`experiment` prints the interval bounds swapped",
         "voicereward/cli.py",
         "        low, high = cell.ci95\n        paper =",
         "        high, low = cell.ci95\n        paper =",
-        ("tests/test_experiments.py",),
+        REPORT_TESTS,
     ),
     # --- the dataset's balance (only the quota test is run: it must catch it by itself) ---
     Mutation(
@@ -225,11 +230,13 @@ def check(mutations: tuple[Mutation, ...], timeout: float) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="mutation-check-") as folder:
         copy = Path(folder)
         copy_tree(ROOT, copy)
-        baseline_tests = tuple(dict.fromkeys(t for m in mutations for t in m.tests))
-        status, seconds, tail = run_tests(copy, baseline_tests, timeout)
-        print(f"baseline ({len(baseline_tests)} test targets): {status} in {seconds:.0f} s")
-        if status != "passed":
-            raise SystemExit(f"the tests fail without any mutation; fix that first:\n{tail}")
+        for tests in dict.fromkeys(m.tests for m in mutations):
+            status, seconds, tail = run_tests(copy, tests, timeout)
+            print(f"baseline {' '.join(tests)}: {status} in {seconds:.0f} s", flush=True)
+            if status != "passed":
+                raise SystemExit(
+                    f"without any mutation these tests {status}; fix that first\n{tail}"
+                )
         for mutation in mutations:
             path = copy / mutation.file
             original = path.read_text(encoding="utf-8")
@@ -251,7 +258,7 @@ def table(rows: list[dict]) -> str:
     lines = ["| mutation | file | tests run | result | s |", "|---|---|---|---|---|"]
     for row in rows:
         m = row["mutation"]
-        tests = ", ".join(f"`{t.removeprefix('tests/')}`" for t in m.tests)
+        tests = "`" + " ".join(t.removeprefix("tests/") for t in m.tests) + "`"
         lines.append(
             f"| {m.name} | `{m.file}` | {tests} | **{row['result']}** | {row['seconds']:.0f} |"
         )
