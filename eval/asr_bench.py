@@ -39,9 +39,10 @@ sys.path.insert(0, str(REPO))
 from voicereward.asr.text import normalize_text, word_error_rate  # noqa: E402
 from voicereward.audio import add_noise  # noqa: E402
 from voicereward.corpora import load_dataset  # noqa: E402
+from voicereward.resources import corpus_file  # noqa: E402
 from voicereward.tts import DEFAULT_VOICES, condition_name, synthesize  # noqa: E402
 
-HELDOUT_PATH = REPO / "corpora" / "heldout_feedback.csv"
+HELDOUT_PATH = corpus_file("heldout_feedback.csv")
 NOISE_SEED = 1234
 
 

@@ -14,6 +14,7 @@ from voicereward.feedback import (
     VoiceTrainer,
     make_trainer,
 )
+from voicereward.reward import Feedback
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,21 @@ def test_bad_schedules_are_user_errors():
         FeedbackSchedule("sometimes")
     with pytest.raises(UserError):
         FeedbackSchedule("prdc", period=5, per_period=6)
+
+
+@pytest.mark.parametrize(
+    "schedule",
+    [
+        FeedbackSchedule("none"),
+        FeedbackSchedule("consec", total=7),
+        FeedbackSchedule("prdc", total=100, period=2000, per_period=10),
+        FeedbackSchedule("prdc", total=13, period=5, per_period=3),
+        FeedbackSchedule("prdc", total=4, period=1, per_period=1),
+    ],
+)
+def test_selects_answers_one_index_as_episodes_does(schedule):
+    n = 25_000
+    assert [i for i in range(n) if schedule.selects(i)] == list(schedule.episodes(n))
 
 
 def test_oracle_is_exact():
@@ -153,3 +169,49 @@ def test_sign_flip_trainer_flips_about_its_share_and_keeps_no_feedback_as_none()
     assert SignFlipTrainer(NeverUnderstood(), 1.0)(True) is None
     with pytest.raises(UserError, match=r"\[0, 1\]"):
         SignFlipTrainer(OracleTrainer(), 1.5)
+
+
+def test_a_trainers_record_is_the_same_draw_as_its_value():
+    def speak(text, voice):
+        return np.full(160, SCORES[text], dtype=np.float32)
+
+    def value_of(audio):
+        return float(audio[0])
+
+    for make in (
+        lambda: OracleTrainer(0.5),
+        lambda: TextTrainer(SCORES.__getitem__, PHRASES, seed=4, sentiment_model="fake"),
+        lambda: VoiceTrainer(speak, value_of, PHRASES, ["a", "b"], seed=4),
+    ):
+        calls, records = make(), make()
+        goods = [True, False, True, True, False] * 4
+        values = [calls(good) for good in goods]
+        feedbacks = [records.feedback(good) for good in goods]
+        assert [f.reward for f in feedbacks] == values
+        assert all(isinstance(f, Feedback) and f.reason is None for f in feedbacks)
+
+
+def test_text_records_carry_the_phrase_and_voice_records_the_pipelines_own():
+    trainer = TextTrainer(SCORES.__getitem__, PHRASES, seed=0, sentiment_model="fake")
+    record = trainer.feedback(False)
+    assert (record.transcript, record.score, record.sentiment_model) == ("try again", -0.5, "fake")
+
+    def listen(audio):
+        heard = "try again" if audio[0] < 0 else ""
+        reason = None if heard else "nothing recognised"
+        value = -0.5 if heard else None
+        return Feedback(heard, value, value, 0.9, reason, "asr", "sent", 0.1, 0.0, 0.1)
+
+    def speak(text, voice):
+        return np.full(160, SCORES[text] if voice == "clear" else 0.0, dtype=np.float32)
+
+    voice = VoiceTrainer(speak, listen, PHRASES, ["clear", "mumble"], seed=0)
+    records = {voice.feedback(False) for _ in range(30)}
+    assert {(r.transcript, r.reward, r.reason) for r in records} == {
+        ("try again", -0.5, None),
+        ("", None, "nothing recognised"),
+    }
+    assert voice.cache == {("clear", "try again"): -0.5, ("mumble", "try again"): None}
+    # a value that came from a shared cache has no transcript, only the value
+    cached = VoiceTrainer(speak, listen, PHRASES, ["v"], cache={("v", "try again"): -0.4})
+    assert cached.feedback(False).reward == -0.4 and cached.feedback(False).transcript == ""

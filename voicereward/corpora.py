@@ -55,9 +55,10 @@ from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from voicereward import resources
 from voicereward.errors import UserError
 
-CORPORA_DIR = Path(__file__).resolve().parent.parent / "corpora"
+CORPORA_DIR = resources.CORPORA_DIR
 DATASET_PATH = CORPORA_DIR / "feedback_phrases.csv"
 CLASSROOM_PATH = CORPORA_DIR / "classroom_english.csv"
 EXCLUSIONS_PATH = CORPORA_DIR / "not_action_feedback.csv"
@@ -262,7 +263,10 @@ def load_huliu(path: str | os.PathLike | None = None) -> dict[str, int]:
 
 def _read_csv(path: Path, required: Iterable[str]) -> list[dict[str, str]]:
     if not path.is_file():
-        raise LexiconError(f"corpus file {path} not found; it ships in the repository's corpora/")
+        raise LexiconError(
+            f"corpus file {path} not found; it ships in the repository's corpora/ and in the "
+            "voicereward package (reinstall it if the file is missing)"
+        )
     with path.open(newline="", encoding="utf-8") as handle:
         reader = csv.DictReader(handle)
         missing = set(required) - set(reader.fieldnames or ())

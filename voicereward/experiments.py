@@ -55,6 +55,7 @@ from voicereward.errors import UserError
 from voicereward.experiment_store import ResultStore, RunRecord
 from voicereward.feedback import FEEDBACK_KINDS, TRAINER_KINDS, FeedbackTrainer
 from voicereward.files import write_atomic
+from voicereward.resources import package_path
 
 log = logging.getLogger(__name__)
 
@@ -78,7 +79,7 @@ both, and each split's verdict is stored under its own key."""
 
 # Files whose code decides a run's outcome (their hash is stored with each run, for audit)
 # and the voice pipeline's files (their hash is stored with the clip cache).
-_PACKAGE_DIR = Path(__file__).resolve().parent
+_PACKAGE_DIR = package_path()
 TRAINING_SOURCES = ("dqn.py", "env.py", "images.py", "feedback.py", "ensemble.py")
 PIPELINE_SOURCES = ("reward.py", "sentiment.py", "tts.py", "audio.py", "vad.py", "asr")
 

@@ -9,11 +9,17 @@ having seen the next state (Algorithm 1: ``r_t <- r_t + f_t``):
 - ``prdc`` (Prdc-VF): ``per_period`` (10) feedbacks at the start of every ``period`` (2,000)
   episodes, at most ``total`` (100) in all.
 
-**Who: trainers.** A trainer is a callable ``trainer(target_reached) -> float | None``: a human
-who says a *positive* dataset phrase when the table is balanced and a *negative* one
-otherwise. ``None`` means the feedback was not understood: the agent then learns from the
-environment's reward alone, as in the paper. Three kinds, each labelled by what it really is
-(and :class:`SignFlipTrainer`, which turns any of them adversarial):
+The same schedules select *steps* for :class:`voicereward.wrappers.VoiceFeedbackWrapper`
+(:meth:`FeedbackSchedule.selects` answers for one index, so a loop of unknown length can ask).
+
+**Who: trainers.** A trainer is a callable ``trainer(good) -> float | None``: a human who says
+a *positive* dataset phrase when the outcome was good (in the table task: the table is
+balanced) and a *negative* one otherwise; what "good" means for another task is the caller's
+"was this step good?" function. ``None`` means the feedback was not understood: the agent then
+learns from the environment's reward alone, as in the paper. :meth:`feedback` gives the same
+draw as a full :class:`voicereward.reward.Feedback` record (the phrase heard, its score).
+Three kinds, each labelled by what it really is (and :class:`SignFlipTrainer`, which turns
+any of them adversarial):
 
 - :class:`OracleTrainer`: exact +1 / -1, no language at all;
 - :class:`TextTrainer`: the sentiment score of the phrase *text* (no speech, no ASR);
@@ -30,7 +36,6 @@ so a clip is synthesised and recognised once, however often it is drawn.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, MutableMapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -38,6 +43,7 @@ from typing import Protocol
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.reward import Feedback
 
 FEEDBACK_KINDS = ("none", "consec", "prdc")
 TRAINER_KINDS = ("oracle", "text", "voice")
@@ -45,7 +51,7 @@ TRAINER_KINDS = ("oracle", "text", "voice")
 
 @dataclass(frozen=True)
 class FeedbackSchedule:
-    """Which episodes get one feedback each.
+    """Which episodes (or, for a wrapper, which steps) get one feedback each.
 
     :param kind: ``"none"``, ``"consec"`` or ``"prdc"``
     :param total: feedbacks in a whole run (Table 3: 100)
@@ -78,6 +84,16 @@ class FeedbackSchedule:
             chosen = chosen[chosen < n_episodes][: self.total]
         return chosen.astype(np.int64)
 
+    def selects(self, index: int) -> bool:
+        """Whether episode (or step) ``index`` (0-based) gets feedback; the same choice as
+        :meth:`episodes`, without knowing how many there will be."""
+        if self.kind == "none" or index < 0:
+            return False
+        if self.kind == "consec":
+            return index < self.total
+        burst, offset = divmod(index, self.period)
+        return offset < self.per_period and burst * self.per_period + offset < self.total
+
     def mask(self, n_episodes: int) -> np.ndarray:
         """Boolean array, True for each episode with feedback."""
         mask = np.zeros(n_episodes, dtype=bool)
@@ -90,7 +106,38 @@ class FeedbackTrainer(Protocol):
 
     label: str
 
-    def __call__(self, target_reached: bool) -> float | None: ...
+    def __call__(self, good: bool) -> float | None: ...
+
+
+class RecordingTrainer(FeedbackTrainer, Protocol):
+    """A trainer that can also say what it said: the draw as a :class:`Feedback` record."""
+
+    def feedback(self, good: bool) -> Feedback: ...
+
+
+def _record(
+    value: float | None,
+    transcript: str,
+    score: float | None,
+    asr_engine: str,
+    sentiment_model: str,
+    reason: str | None = None,
+) -> Feedback:
+    """A :class:`Feedback` record for a simulated trainer's value (no time measured)."""
+    if value is None and reason is None:
+        reason = "not understood"
+    return Feedback(
+        transcript=transcript,
+        score=score,
+        reward=value,
+        confidence=None,
+        reason=reason,
+        asr_engine=asr_engine,
+        sentiment_model=sentiment_model,
+        asr_seconds=0.0,
+        sentiment_seconds=0.0,
+        seconds=0.0,
+    )
 
 
 class PhraseLike(Protocol):
@@ -119,8 +166,12 @@ class OracleTrainer:
     def __init__(self, value: float = 1.0) -> None:
         self.value = value
 
-    def __call__(self, target_reached: bool) -> float:
-        return self.value if target_reached else -self.value
+    def __call__(self, good: bool) -> float:
+        return self.value if good else -self.value
+
+    def feedback(self, good: bool) -> Feedback:
+        """The value as a record: no words, score +1 or -1."""
+        return _record(self(good), "", 1.0 if good else -1.0, "none", "oracle")
 
 
 class TextTrainer:
@@ -129,14 +180,20 @@ class TextTrainer:
     :param score_text: text -> score in [-1, 1]
     :param phrases: the feedback dataset (needs both labels)
     :param seed: seeds the trainer's own choice of phrases
+    :param sentiment_model: the name :meth:`feedback` records for ``score_text``
     """
 
     label = "text: sentiment of the phrase text (no speech, no ASR)"
 
     def __init__(
-        self, score_text: Callable[[str], float], phrases: Sequence[PhraseLike], seed: int = 0
+        self,
+        score_text: Callable[[str], float],
+        phrases: Sequence[PhraseLike],
+        seed: int = 0,
+        sentiment_model: str = "text",
     ) -> None:
         self.score_text = score_text
+        self.sentiment_model = sentiment_model
         self.positive, self.negative = _split_by_label(phrases)
         self.rng = np.random.default_rng(seed)
         self.scores: dict[str, float] = {}
@@ -147,16 +204,24 @@ class TextTrainer:
             self.scores[text] = float(self.score_text(text))
         return self.scores[text]
 
-    def __call__(self, target_reached: bool) -> float:
-        pool = self.positive if target_reached else self.negative
-        return self.score(pool[self.rng.integers(len(pool))])
+    def __call__(self, good: bool) -> float:
+        return self.feedback(good).reward
+
+    def feedback(self, good: bool) -> Feedback:
+        """A random phrase of the right polarity; its text stands in for the transcript."""
+        pool = self.positive if good else self.negative
+        text = pool[self.rng.integers(len(pool))]
+        score = self.score(text)
+        return _record(score, text, score, "none (text trainer)", self.sentiment_model)
 
 
 class VoiceTrainer:
     """Feedback = a random phrase spoken by a random voice, through the audio pipeline.
 
     :param speak: ``(text, voice) -> audio`` (16 kHz float samples)
-    :param to_reward: ``audio -> value in [-1, 1]``, or None when not understood
+    :param to_reward: ``audio -> value in [-1, 1]``, or None when not understood; or
+        ``audio -> Feedback`` (a :class:`voicereward.reward.VoiceFeedback`), whose records
+        :meth:`feedback` then returns
     :param phrases: the feedback dataset (needs both labels)
     :param voices: voice names ``speak`` accepts
     :param seed: seeds the trainer's own choice of phrases and voices
@@ -183,14 +248,26 @@ class VoiceTrainer:
         self.voices = list(voices)
         self.rng = np.random.default_rng(seed)
         self.cache = {} if cache is None else cache
+        self.records: dict[tuple[str, str], Feedback] = {}
 
     def clip_value(self, voice: str, text: str) -> float | None:
         """The pipeline's output for one (voice, phrase) clip, computed once."""
         key = (voice, text)
         if key not in self.cache:
-            value = self.to_reward(self.speak(text, voice))
-            self.cache[key] = None if value is None else float(value)
+            result = self.to_reward(self.speak(text, voice))
+            if isinstance(result, Feedback):
+                self.records[key] = result
+                result = result.reward
+            self.cache[key] = None if result is None else float(result)
         return self.cache[key]
+
+    def clip_feedback(self, voice: str, text: str) -> Feedback:
+        """The record of one clip: the pipeline's own, or (for a value that came from the
+        cache, or from a ``to_reward`` that returns only values) one holding just the value."""
+        value = self.clip_value(voice, text)
+        if (voice, text) in self.records:
+            return self.records[voice, text]
+        return _record(value, "", value, f"voice {voice!r}", "pipeline (value only)")
 
     def precompute(self) -> None:
         """Run every (voice, phrase) clip through the pipeline now, e.g. before timing."""
@@ -198,11 +275,17 @@ class VoiceTrainer:
             for text in self.positive + self.negative:
                 self.clip_value(voice, text)
 
-    def __call__(self, target_reached: bool) -> float | None:
-        pool = self.positive if target_reached else self.negative
+    def _draw(self, good: bool) -> tuple[str, str]:
+        pool = self.positive if good else self.negative
         text = pool[self.rng.integers(len(pool))]
-        voice = self.voices[self.rng.integers(len(self.voices))]
-        return self.clip_value(voice, text)
+        return self.voices[self.rng.integers(len(self.voices))], text
+
+    def __call__(self, good: bool) -> float | None:
+        return self.clip_value(*self._draw(good))
+
+    def feedback(self, good: bool) -> Feedback:
+        """The same draw as a call, as the pipeline's record (transcript, score, confidence)."""
+        return self.clip_feedback(*self._draw(good))
 
 
 class SignFlipTrainer:
@@ -237,7 +320,8 @@ def text_trainer(seed: int = 0, sentiment: str | None = None) -> TextTrainer:
     from voicereward.corpora import load_dataset
     from voicereward.sentiment import load_sentiment
 
-    return TextTrainer(load_sentiment(sentiment).score, load_dataset(), seed)
+    model = load_sentiment(sentiment)
+    return TextTrainer(model.score, load_dataset(), seed, model.name)
 
 
 def voice_trainer(
@@ -245,14 +329,18 @@ def voice_trainer(
     voices: Sequence[str] | None = None,
     cache: MutableMapping[tuple[str, str], float | None] | None = None,
 ) -> VoiceTrainer:
-    """A :class:`VoiceTrainer`: dataset phrases, the default synthetic voices, ``to_reward``."""
+    """A :class:`VoiceTrainer`: dataset phrases, the default synthetic voices, and the
+    default :class:`voicereward.reward.VoiceFeedback` (loaded on the first clip)."""
     from voicereward import reward, tts
     from voicereward.audio import SAMPLE_RATE
     from voicereward.corpora import load_dataset
 
+    def listen(audio: np.ndarray) -> Feedback:
+        return reward.shared_feedback()(audio, SAMPLE_RATE)  # tts speaks at 16 kHz
+
     return VoiceTrainer(
         tts.synthesize,
-        functools.partial(reward.to_reward, sample_rate=SAMPLE_RATE),  # tts speaks at 16 kHz
+        listen,
         load_dataset(),
         list(voices or tts.DEFAULT_VOICES),
         seed,
@@ -260,7 +348,7 @@ def voice_trainer(
     )
 
 
-def make_trainer(kind: str, seed: int = 0) -> FeedbackTrainer:
+def make_trainer(kind: str, seed: int = 0) -> RecordingTrainer:
     """The default trainer of a kind: ``"oracle"``, ``"text"`` or ``"voice"``."""
     if kind == "oracle":
         return OracleTrainer()

@@ -39,9 +39,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from voicereward import resources
 from voicereward.errors import UserError
 
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = resources.DATA_DIR
 HEAD_PATH = DATA_DIR / "sentiment_head.safetensors"
 HEAD_META_PATH = DATA_DIR / "sentiment_head.json"
 DEFAULT_MODEL = "minilm"

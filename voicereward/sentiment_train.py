@@ -126,7 +126,10 @@ class TrainingSet:
 def _read_rows(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
     """Rows of a project CSV file as dicts; a missing file or column is a LexiconError."""
     if not path.is_file():
-        raise corpora.LexiconError(f"{path} not found; it ships in the repository's corpora/")
+        raise corpora.LexiconError(
+            f"{path} not found; it ships in the repository's corpora/ and in the voicereward "
+            "package (reinstall it if the file is missing)"
+        )
     with path.open(newline="", encoding="utf-8") as handle:
         reader = csv.DictReader(handle)
         missing = sorted(set(required) - set(reader.fieldnames or ()))
