@@ -13,6 +13,8 @@ A feedback source is any callable ``source(step) -> Feedback`` of a :class:`Step
   :mod:`voicereward.feedback`) judging each step with a "was this step good?" function;
 - :class:`AudioFeedback`: real speech, from a queue of clips or a callable returning audio (a
   microphone), heard by a :class:`voicereward.reward.VoiceFeedback`.
+- :class:`voicereward.live_feedback.LiveFeedback`: a person speaking through the page of
+  ``voicereward live``, which shows each step the wrapper asks about.
 
 By default the schedule picks episodes, as in the paper (feedback after an episode's first
 action); ``per="step"`` makes it pick steps.
