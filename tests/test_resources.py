@@ -5,6 +5,7 @@ from fnmatch import fnmatch
 from pathlib import Path
 
 from voicereward import corpora, resources, sentiment, sentiment_train
+from voicereward.live import server
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -13,6 +14,7 @@ def test_readers_use_the_resources_folders():
     assert corpora.DATASET_PATH.parent == resources.CORPORA_DIR
     assert sentiment_train.TEMPLATES_PATH.parent == resources.CORPORA_DIR
     assert sentiment.HEAD_PATH.parent == resources.DATA_DIR
+    assert server.STATIC_DIR == resources.STATIC_DIR
     for folder in (resources.CORPORA_DIR, resources.DATA_DIR, resources.STATIC_DIR):
         assert folder.is_dir() and any(folder.iterdir()), folder
 

@@ -25,7 +25,6 @@ import io
 import logging
 from contextlib import asynccontextmanager
 from functools import lru_cache
-from pathlib import Path
 
 from PIL import Image
 from starlette.applications import Starlette
@@ -36,13 +35,14 @@ from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
+from voicereward import resources
 from voicereward.errors import UserError
 from voicereward.live.access import AccessMiddleware, AccessPolicy
 from voicereward.live.session import LiveSession
 
 log = logging.getLogger(__name__)
 
-STATIC_DIR = Path(__file__).parent / "static"
+STATIC_DIR = resources.STATIC_DIR
 
 MAX_UPLOAD_BYTES = 4_000_000
 """Uploads larger than this are refused unread (10 s of 48 kHz 16-bit stereo is 1.9 MB)."""
