@@ -115,7 +115,7 @@ class RecordingTrainer(FeedbackTrainer, Protocol):
     def feedback(self, good: bool) -> Feedback: ...
 
 
-def _record(
+def record_of(
     value: float | None,
     transcript: str,
     score: float | None,
@@ -123,7 +123,8 @@ def _record(
     sentiment_model: str,
     reason: str | None = None,
 ) -> Feedback:
-    """A :class:`Feedback` record for a simulated trainer's value (no time measured)."""
+    """A :class:`Feedback` record made without the audio pipeline: a simulated trainer's
+    value, or no feedback at all (no time measured)."""
     if value is None and reason is None:
         reason = "not understood"
     return Feedback(
@@ -171,7 +172,7 @@ class OracleTrainer:
 
     def feedback(self, good: bool) -> Feedback:
         """The value as a record: no words, score +1 or -1."""
-        return _record(self(good), "", 1.0 if good else -1.0, "none", "oracle")
+        return record_of(self(good), "", 1.0 if good else -1.0, "none", "oracle")
 
 
 class TextTrainer:
@@ -212,7 +213,7 @@ class TextTrainer:
         pool = self.positive if good else self.negative
         text = pool[self.rng.integers(len(pool))]
         score = self.score(text)
-        return _record(score, text, score, "none (text trainer)", self.sentiment_model)
+        return record_of(score, text, score, "none (text trainer)", self.sentiment_model)
 
 
 class VoiceTrainer:
@@ -267,7 +268,7 @@ class VoiceTrainer:
         value = self.clip_value(voice, text)
         if (voice, text) in self.records:
             return self.records[voice, text]
-        return _record(value, "", value, f"voice {voice!r}", "pipeline (value only)")
+        return record_of(value, "", value, f"voice {voice!r}", "pipeline (value only)")
 
     def precompute(self) -> None:
         """Run every (voice, phrase) clip through the pipeline now, e.g. before timing."""

@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from voicereward.errors import UserError
-from voicereward.feedback import FeedbackSchedule, RecordingTrainer
+from voicereward.feedback import FeedbackSchedule, RecordingTrainer, record_of
 from voicereward.reward import Feedback
 
 log = logging.getLogger(__name__)
@@ -87,18 +87,7 @@ def target_reached(step: Step) -> bool:
 
 def no_feedback(reason: str) -> Feedback:
     """A record of no feedback, for a source that had nothing to hear."""
-    return Feedback(
-        transcript="",
-        score=None,
-        reward=None,
-        confidence=None,
-        reason=reason,
-        asr_engine="none",
-        sentiment_model="none",
-        asr_seconds=0.0,
-        sentiment_seconds=0.0,
-        seconds=0.0,
-    )
+    return record_of(None, "", None, "none", "none", reason)
 
 
 class TrainerFeedback:
