@@ -1,34 +1,30 @@
-"""Sentiment benchmark: accuracy of each backend and of each training signal, and latency.
+"""Sentiment benchmark: each backend on each evaluation list and surface form; speed, memory.
 
-Accuracy is measured on two lists:
+Lists (frozen before the default model was trained; none of their texts, nor any text holding
+one of their multi-word phrases, is in its training data):
 
-- the dataset's reference text (``corpora/feedback_phrases.csv``, 100 phrases, labels +-1;
-  the issue's target is >= 98% sign accuracy), by source;
-- the held-out list (``corpora/heldout_feedback.csv``: negations, idioms, corrections,
-  retries, praise, criticism, the rest of the classroom list, and neutral utterances), by
-  category. A +-1 text is right when the score has its sign; a neutral (0) text when
-  ``|score| < NEUTRAL_MAX``.
+- ``dataset``: the 100 phrases' reference texts (labels +-1; target >= 98%, paper 96%);
+- ``heldout``: ``corpora/heldout_feedback.csv`` (negations, idioms, corrections, retries,
+  praise, criticism, the rest of the classroom list, neutral utterances);
+- ``task_feedback``: ``corpora/task_feedback_eval.csv``, 188 hand-written utterances a person
+  says to a table-carrying robot.
 
-Rows:
+A +-1 text is right when the score has its sign; a neutral (0) text when
+``|score| < NEUTRAL_MAX``. Every list is scored in four surface forms: ``reference`` (lower
+case, no punctuation), ``as written``, ``asr`` (capitalised, full stop: as Whisper writes it)
+and ``filler`` ("Uh, ..."); "sign changes" counts texts whose sign differs between forms.
 
-- ``minilm (shipped)``, ``vader``: the backends as :func:`voicereward.sentiment.load_sentiment`
-  loads them;
-- ablations: heads refitted here (same seed, same fitting as ``voicereward sentiment train``)
-  on the all-signal training set restricted to some signals, to measure what each signal adds;
-  ``... no negation features`` fits on the plain embedding only (the feature part
-  ``n * e(rest), n`` set to zero), ``... split negated weights`` gives negated texts their own
-  weights (:func:`feature_variant`). The shipped head's signals are
-  :data:`voicereward.sentiment_train.DEFAULT_SIGNALS`; its row ``default (shipped signals)``
-  should match ``minilm (shipped)`` when the committed head is up to date.
-
-Latency: ``score()`` per text (one call per held-out text), p50/p95, and ``score_batch`` of the
-whole held-out list per text, for each backend. Report the load average beside the figures.
+Backends (``--backends``): ``student`` (the default), ``minilm`` (the earlier frozen-encoder
+head), ``vader``, ``llm`` (Gemma 3 270M few-shot; needs the llm extra). Each runs in its own
+process, so its load time and resident memory are its own. Latency: ``score()`` per text
+(p50/p95) on 60 held-out texts, and ``score_batch`` per text. ``--ablation`` also refits the
+``minilm`` head on subsets of its training signals (the earlier study). Report the load average
+beside the figures.
 
 Examples::
 
-    python eval/sentiment_bench.py                       # everything (a few minutes on 2 cores)
-    python eval/sentiment_bench.py --no-ablation         # backends and latency only
-    python eval/sentiment_bench.py --cache /tmp/f.pt     # keep training features between runs
+    python eval/sentiment_bench.py                           # student, minilm, vader
+    python eval/sentiment_bench.py --backends student,llm --json out.json
 """
 
 from __future__ import annotations
@@ -36,7 +32,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -48,6 +46,7 @@ import torch  # noqa: E402
 
 from voicereward import sentiment_train as st  # noqa: E402
 from voicereward.sentiment import SentenceEncoder, load_sentiment, negation_features  # noqa: E402
+from voicereward.sentiment_student import evaluation_lists  # noqa: E402
 
 ABLATIONS: list[tuple[str, tuple[str, ...], str]] = [
     ("lexicon only", ("lexicon",), "negation"),
@@ -158,41 +157,122 @@ def print_table(rows: list[dict], categories: list[str]) -> None:
         print("| " + " | ".join(cells) + " |")
 
 
+SURFACE_FORMS = {
+    "reference": lambda t: re.sub(r"[^\w' ]", "", t.lower()),
+    "as written": lambda t: t,
+    "asr": lambda t: t[:1].upper() + t[1:] + ".",
+    "filler": lambda t: "Uh, " + t,
+}
+BACKENDS = ("student", "minilm", "vader", "llm")
+
+
+def rss_mb() -> float:
+    """Resident memory of this process now (MB)."""
+    with open("/proc/self/statm") as handle:
+        return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def measure_backend(name: str) -> dict:
+    """One backend: load time and memory, accuracy per list and surface form, latency."""
+    before = rss_mb()
+    started = time.perf_counter()
+    model = load_sentiment(name)
+    load_s = time.perf_counter() - started
+    lists = evaluation_lists()
+    result = {
+        "backend": name,
+        "load_s": load_s,
+        "rss_mb": rss_mb(),
+        "rss_added_mb": rss_mb() - before,
+    }
+    sign_changes = 0
+    for list_name, texts in lists.items():
+        per_form = {}
+        for form_name, form in SURFACE_FORMS.items():
+            scores = model.score_batch([form(t.text) for t in texts])
+            per_form[form_name] = scores
+            result[f"{list_name}/{form_name}"] = st.accuracy(scores, [t.label for t in texts])
+        reference = per_form["reference"]
+        changed = [
+            texts[i].text
+            for values in per_form.values()
+            for i, value in enumerate(values)
+            if (value > 0) != (reference[i] > 0) or (value < 0) != (reference[i] < 0)
+        ]
+        sign_changes += len(changed)
+        result[f"{list_name}/wrong"] = [
+            f"{t.text} ({s:+.2f})"
+            for t, s in zip(texts, per_form["as written"], strict=True)
+            if not st.is_correct(s, t.label)
+        ]
+        if texts[0].category:
+            report = st.accuracy_report(
+                dict(zip([t.text for t in texts], per_form["as written"], strict=True)), texts
+            )
+            result[f"{list_name}/by_category"] = report["by_category"]
+    result["sign_changes_between_forms"] = sign_changes
+    result.update(latency(name, [t.text for t in lists["heldout"]][:60]))
+    return result
+
+
+def print_backends(rows: list[dict]) -> None:
+    """Markdown: accuracy per list and form, invariance, speed and memory per backend."""
+    lists = list(evaluation_lists())
+    header = ["backend"] + [f"{n} ({f})" for n in lists for f in SURFACE_FORMS]
+    header += ["sign changes", "p50 ms", "batch ms/text", "load s", "RSS MB"]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for row in rows:
+        cells = [row["backend"]]
+        cells += [f"{row[f'{n}/{f}']:.3f}" for n in lists for f in SURFACE_FORMS]
+        cells += [
+            str(row["sign_changes_between_forms"]),
+            f"{row['p50_ms']:.1f}",
+            f"{row['batch_ms_per_text']:.1f}",
+            f"{row['load_s']:.1f}",
+            f"{row['rss_mb']:.0f}",
+        ]
+        print("| " + " | ".join(cells) + " |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--no-ablation", action="store_true", help="Skip the refitted heads.")
+    parser.add_argument(
+        "--backends",
+        default="student,minilm,vader",
+        help=f"Comma-separated backends out of {', '.join(BACKENDS)} (llm is slow to load).",
+    )
+    parser.add_argument("--one", default=None, help=argparse.SUPPRESS)  # a child process
+    parser.add_argument(
+        "--ablation", action="store_true", help="Also refit the minilm head's ablations."
+    )
     parser.add_argument("--cache", default=None, help="File to keep training features in.")
     parser.add_argument("--seed", type=int, default=st.DEFAULT_SEED, help="Seed of the fits.")
     parser.add_argument("--json", default=None, help="Also write the results to this file.")
     args = parser.parse_args()
+    if args.one:
+        print(json.dumps(measure_backend(args.one)))
+        return
 
-    dataset, heldout = st.dataset_texts(), st.load_heldout()
-    evaluation = [t.text for t in dataset + heldout]
+    # Each backend in its own process, so that its load time and memory are its own.
     rows = []
-    for label, name in (("minilm (shipped)", None), ("vader", "vader")):
-        scores = dict(zip(evaluation, load_sentiment(name).score_batch(evaluation), strict=True))
-        rows.append({"name": label, **evaluate(scores, dataset, heldout)})
-    if not args.no_ablation:
-        rows += ablations(dataset, heldout, args.cache, args.seed)
-    categories = sorted({t.category for t in heldout})
-    print_table(rows, categories)
-    for row in [r for r in rows if r["name"] in ("minilm (shipped)", "default (shipped signals)")]:
-        print(f"\n{row['name']} wrong on the dataset: {row['dataset_wrong']}")
-        print(f"{row['name']} wrong on held-out: {row['heldout_wrong']}")
-
-    timings = {
-        label: latency(name, [t.text for t in heldout])
-        for label, name in (("minilm", None), ("vader", "vader"))
-    }
-    load = os.getloadavg()
-    print(f"\nlatency (load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}):")
-    for label, t in timings.items():
-        print(
-            f"  {label}: score() p50 {t['p50_ms']:.1f} ms, p95 {t['p95_ms']:.1f} ms; "
-            f"score_batch {t['batch_ms_per_text']:.2f} ms per text"
+    for name in args.backends.split(","):
+        child = subprocess.run(
+            [sys.executable, __file__, "--one", name], capture_output=True, text=True, check=True
         )
+        rows.append(json.loads(child.stdout.strip().splitlines()[-1]))
+    print_backends(rows)
+    for row in rows:
+        for list_name in evaluation_lists():
+            print(f"\n{row['backend']} wrong on {list_name}: {row[f'{list_name}/wrong']}")
+    load = os.getloadavg()
+    print(f"\nload average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    result = {"backends": rows, "load_average": load}
+    if args.ablation:
+        dataset, heldout = st.dataset_texts(), st.load_heldout()
+        result["ablation"] = ablations(dataset, heldout, args.cache, args.seed)
+        print_table(result["ablation"], sorted({t.category for t in heldout}))
     if args.json:
-        result = {"rows": rows, "latency": timings, "load_average": load}
         Path(args.json).write_text(json.dumps(result, indent=1) + "\n")
 
 

@@ -17,6 +17,7 @@ from voicereward.sentiment import label_values, load_sentiment, split_negation
 
 @pytest.fixture(scope="module")
 def minilm():
+    """The default model (the student; the earlier head is ``load_sentiment("minilm")``)."""
     return load_sentiment()
 
 
@@ -63,8 +64,8 @@ def test_blank_text_scores_zero_and_batch_matches_single(minilm):
 
 
 def test_load_sentiment_caches_one_object(minilm):
-    assert load_sentiment(None) is minilm and load_sentiment("minilm") is minilm
-    assert load_sentiment("vader") is not minilm
+    assert load_sentiment(None) is minilm and load_sentiment("student") is minilm
+    assert load_sentiment("vader") is not minilm and load_sentiment("minilm") is not minilm
 
 
 def test_shared_model_is_thread_safe(minilm):
@@ -89,10 +90,10 @@ def test_shared_model_is_thread_safe(minilm):
         assert scores == pytest.approx(expected, abs=1e-4)
 
 
-def test_committed_metadata_matches_the_shipped_head(minilm):
+def test_committed_metadata_matches_the_shipped_head():
     meta = json.loads(sentiment.HEAD_META_PATH.read_text())
     dataset = sentiment_train.dataset_texts()
-    scores = minilm.score_batch([t.text for t in dataset])
+    scores = load_sentiment("minilm").score_batch([t.text for t in dataset])
     measured = sentiment_train.accuracy(scores, [t.label for t in dataset])
     assert meta["accuracy"]["dataset"] == pytest.approx(measured, abs=0.011)
     assert meta["seed"] == 0 and set(meta["signals"]) <= set(sentiment_train.SIGNALS)
@@ -401,6 +402,8 @@ def test_cli_score_bad_model_is_a_one_line_error(tmp_path):
 
 def test_cli_train_unknown_signal_is_an_error(tmp_path):
     result = CliRunner().invoke(
-        main, ["sentiment", "train", "--out", str(tmp_path / "h.safetensors"), "--signals", "x"]
+        main,
+        ["sentiment", "train", "--model", "minilm", "--out", str(tmp_path / "h.safetensors")]
+        + ["--signals", "x"],
     )
     assert result.exit_code == 2 and "unknown or no signal" in result.output

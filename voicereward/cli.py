@@ -316,30 +316,64 @@ def sentiment() -> None:
 
 @sentiment.command("train")
 @click.option(
+    "--model",
+    "which",
+    type=click.Choice(["student", "minilm"]),
+    default="student",
+    show_default=True,
+    help="student: the default model (MiniLM's top layers fine-tuned on generated feedback, "
+    "with the committed teacher labels); minilm: the earlier frozen-encoder head.",
+)
+@click.option(
     "--out",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Where to write the head (.safetensors; its metadata goes beside it as .json). "
-    "Default: the package's voicereward/data/sentiment_head.safetensors.",
+    help="Where to write the weights (.safetensors; metadata beside it as .json). Default: the "
+    "package's voicereward/data/sentiment_student.safetensors (or sentiment_head.safetensors).",
 )
-@click.option("--seed", default=0, show_default=True, help="Seed of the head's fitting.")
+@click.option("--seed", default=0, show_default=True, help="Seed of generation and fitting.")
 @click.option(
     "--signals",
     default=None,
-    help="Comma-separated training signals out of lexicon, multiword, frames, negation, "
-    "exhortation, neutral (default: the shipped head's: lexicon, frames, negation, neutral).",
+    help="minilm only: comma-separated training signals out of lexicon, multiword, frames, "
+    "negation, exhortation, neutral (default: lexicon, frames, negation, neutral).",
+)
+@click.option(
+    "--label-with-teacher",
+    is_flag=True,
+    help="student only: first label the generated texts missing from "
+    "corpora/student_teacher_labels.csv with the 'llm' backend (needs the llm extra; slow).",
 )
 @friendly_errors
-def sentiment_train_command(out: str | None, seed: int, signals: str | None) -> None:
-    """Train the default head on the lexicons and templates, deterministically (minutes)."""
-    from voicereward import sentiment_train
-    from voicereward.sentiment import HEAD_PATH
+def sentiment_train_command(
+    which: str, out: str | None, seed: int, signals: str | None, label_with_teacher: bool
+) -> None:
+    """Train a sentiment model deterministically (minutes on 2 cores)."""
+    if which == "minilm":
+        from voicereward import sentiment_train
+        from voicereward.sentiment import HEAD_PATH
 
-    chosen = tuple(signals.split(",")) if signals else sentiment_train.DEFAULT_SIGNALS
-    meta = sentiment_train.train(out=out, seed=seed, signals=chosen, progress=click.echo)
+        chosen = tuple(signals.split(",")) if signals else sentiment_train.DEFAULT_SIGNALS
+        meta = sentiment_train.train(out=out, seed=seed, signals=chosen, progress=click.echo)
+        click.echo(
+            f"wrote {out or HEAD_PATH} (+ .json): {meta['examples']} examples, dataset accuracy "
+            f"{meta['accuracy']['dataset']:.3f}, held-out {meta['accuracy']['heldout']:.3f}"
+        )
+        return
+    from voicereward import sentiment_student
+    from voicereward.sentiment import STUDENT_PATH, load_sentiment
+
+    if label_with_teacher:
+        examples, _ = sentiment_student.training_examples(seed)
+        sentiment_student.label_with_teacher(
+            [e.text for e in examples], load_sentiment("llm"), progress=click.echo
+        )
+    meta = sentiment_student.train(out=out, seed=seed, progress=click.echo)
+    accuracy = meta["accuracy"]
     click.echo(
-        f"wrote {out or HEAD_PATH} (+ .json): {meta['examples']} examples, dataset accuracy "
-        f"{meta['accuracy']['dataset']:.3f}, held-out {meta['accuracy']['heldout']:.3f}"
+        f"wrote {out or STUDENT_PATH} (+ .json): {meta['training_set']['utterances']} texts; "
+        f"dataset {accuracy['dataset']:.3f}, held-out {accuracy['heldout']:.3f}, "
+        f"task feedback {accuracy['task_feedback']:.3f}"
     )
 
 
@@ -348,8 +382,9 @@ def sentiment_train_command(out: str | None, seed: int, signals: str | None) -> 
 @click.option(
     "--model",
     default=None,
-    help="Sentiment model: minilm (default), vader, or a Hugging Face sequence-classification "
-    "checkpoint path or hub id.",
+    help="Sentiment model: student (default), minilm (the earlier head), llm (a small language "
+    "model, needs the llm extra), vader, or a Hugging Face sequence-classification checkpoint "
+    "path or hub id.",
 )
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per line.")
 @friendly_errors
@@ -536,7 +571,8 @@ def train_command(
 _sentiment_option = click.option(
     "--sentiment-model",
     default=None,
-    help="Sentiment model: the embedded MiniLM head (default), 'vader', or a Hugging Face "
+    help="Sentiment model: student (default, embedded), minilm (the earlier head), llm (a "
+    "small language model, needs the llm extra), vader, or a Hugging Face "
     "sequence-classification checkpoint path or hub id.",
 )
 

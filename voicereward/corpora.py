@@ -57,6 +57,7 @@ from pathlib import Path
 
 from voicereward import resources
 from voicereward.errors import UserError
+from voicereward.text import normalize  # noqa: F401  (corpora.normalize: the one normaliser)
 
 CORPORA_DIR = resources.CORPORA_DIR
 DATASET_PATH = CORPORA_DIR / "feedback_phrases.csv"
@@ -100,30 +101,7 @@ class ClassroomPhrase:
     category: str  # praise | approval | encouragement | correction | retry
 
 
-# --- normalisation -----------------------------------------------------------------------
-
-_CONTRACTIONS = {
-    "that's": "that is",
-    "it's": "it is",
-    "you're": "you are",
-    "let's": "let us",
-    "don't": "do not",
-    "didn't": "did not",
-    "isn't": "is not",
-    "i'm": "i am",
-}
-
-
-def normalize(text: str) -> str:
-    """Lowercase, unify apostrophes, expand common contractions, keep letters and spaces.
-
-    Used to detect duplicates ("That's right" == "that is right") and by the ASR evaluation to
-    compare a transcript with its reference.
-    """
-    text = text.lower().replace("\u2019", "'").replace("`", "'")
-    text = re.sub(r"[^a-z' ]+", " ", text)
-    words = [_CONTRACTIONS.get(w, w) for w in text.split()]
-    return " ".join(" ".join(words).replace("'", "").split())
+# --- normalisation: one rule for the whole project, in voicereward.text ----------------
 
 
 def is_speakable(text: str) -> bool:

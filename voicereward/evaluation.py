@@ -14,8 +14,8 @@ synthesized voices, or a user's recordings listed in a manifest):
 - ``none_rate``: how often there was no feedback.
 
 Every figure is also given per voice and condition (``by_condition``). The pipeline is
-deterministic (greedy/beam decoding at temperature 0, a fixed head), so one run is the
-measurement; ``runs > 1`` repeats it and reports the spread, for backends that sample.
+deterministic (greedy/beam decoding at temperature 0, fixed sentiment weights), so one run is
+the measurement; ``runs > 1`` repeats it and reports the spread, for backends that sample.
 """
 
 from __future__ import annotations

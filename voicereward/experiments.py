@@ -332,12 +332,12 @@ def _pipeline_config(
     if kind == "oracle":
         return {"trainer": "oracle", "value": 1.0}
     from voicereward.corpora import DATASET_PATH
-    from voicereward.sentiment import DEFAULT_MODEL, HEAD_PATH
+    from voicereward.sentiment import DEFAULT_MODEL, MODEL_FILES
 
     config = {
         "trainer": kind,
         "sentiment": DEFAULT_MODEL,
-        "sentiment_head": _sha256_of([HEAD_PATH]),
+        "sentiment_head": _sha256_of([MODEL_FILES[DEFAULT_MODEL]]),
         "dataset": _sha256_of([DATASET_PATH]),
     }
     if kind == "text":

@@ -88,8 +88,8 @@ class VoiceFeedback:
         asr: an engine name for :func:`voicereward.asr.load_engine` (``"whisper"``, the
             default; ``"vosk"``; ``"pocketsphinx"``) or an engine object.
         sentiment: a model name for :func:`voicereward.sentiment.load_sentiment` (``None``:
-            the embedded MiniLM model; ``"vader"``; a Hugging Face checkpoint path or id) or a
-            model object.
+            the embedded student model; ``"minilm"``, ``"llm"``, ``"vader"``; a Hugging Face
+            checkpoint path or id) or a model object.
         scale: multiplies the sentiment score; the paper adds the raw score (``scale=1``).
         min_confidence: when set, transcripts whose ASR confidence is below it give no
             feedback (engines that report no confidence are not gated).

@@ -41,12 +41,19 @@ from typing import Any
 
 from voicereward import resources
 from voicereward.errors import UserError
+from voicereward.text import normalize
 
 DATA_DIR = resources.DATA_DIR
 HEAD_PATH = DATA_DIR / "sentiment_head.safetensors"
 HEAD_META_PATH = DATA_DIR / "sentiment_head.json"
-DEFAULT_MODEL = "minilm"
+STUDENT_PATH = DATA_DIR / "sentiment_student.safetensors"
+STUDENT_MODEL = "student"
+HEAD_MODEL = "minilm"
+DEFAULT_MODEL = STUDENT_MODEL
 VADER_MODEL = "vader"
+LLM_MODEL = "llm"
+# The committed weights each embedded model reads (experiment keys hash them).
+MODEL_FILES = {STUDENT_MODEL: STUDENT_PATH, HEAD_MODEL: HEAD_PATH}
 # Order of the head's output classes; the score is p(positive) - p(negative).
 HEAD_CLASSES = ("negative", "neutral", "positive")
 # Feedback utterances are short; longer inputs are truncated rather than rejected.
@@ -76,13 +83,16 @@ class SentimentModel(ABC):
         self._lock = threading.Lock()
 
     def score(self, text: str) -> float:
-        """Score one text; ``""`` (or only whitespace) scores 0.0."""
+        """Score one text; a text that normalises to nothing (``""``, ``"uh..."``) scores 0.0."""
         return self.score_batch([text])[0]
 
     def score_batch(self, texts: Sequence[str]) -> list[float]:
-        """Score several texts with one batched forward pass; blank texts score 0.0."""
+        """Score several texts, normalised (:func:`voicereward.text.normalize`), in one batch."""
         scores = [0.0] * len(texts)
-        indexed = [(i, t.strip()) for i, t in enumerate(texts) if t and t.strip()]
+        # Every backend scores the normalised text, so casing, punctuation, fillers and
+        # contraction spelling (which differ between ASR engines and typists) cannot flip a sign.
+        normalised = [(i, normalize(t)) for i, t in enumerate(texts) if t]
+        indexed = [(i, t) for i, t in normalised if t]
         if not indexed:
             return scores
         with self._lock:
@@ -251,14 +261,6 @@ class SentenceEncoder:
 NEGATION_CUES = frozenset(
     {"not", "no", "never", "nothing", "none", "nobody", "nowhere", "neither", "nor", "cannot"}
 )
-# Stems of "n't" contractions as corpora.normalize leaves them ("wasn't" -> "wasnt"); the
-# value is the word left once the negation is removed ("can't" -> "can").
-_NT_STEMS = {
-    stem: stem
-    for stem in (
-        "was were is are do does did could would should has have had must need might".split()
-    )
-} | {"ca": "can", "wo": "will", "ai": "is", "sha": "shall"}
 
 
 def split_negation(text: str) -> tuple[bool, str]:
@@ -268,21 +270,14 @@ def split_negation(text: str) -> tuple[bool, str]:
     (True, 'that is right')
     >>> split_negation("Couldn't be better")
     (True, 'could be better')
+    >>> split_negation("Can't complain")
+    (True, 'can complain')
     >>> split_negation("No no no")
     (False, 'no no no')
     """
-    from voicereward.corpora import normalize
-
-    words = normalize(text).split()
-    negated, kept = False, []
-    for word in words:
-        if word in NEGATION_CUES:
-            negated = True
-        elif word.endswith("nt") and word[:-2] in _NT_STEMS:
-            negated = True
-            kept.append(_NT_STEMS[word[:-2]])
-        else:
-            kept.append(word)
+    words = normalize(text).split()  # contractions are expanded: "wasn't" -> "was not"
+    negated = any(word in NEGATION_CUES for word in words)
+    kept = [word for word in words if word not in NEGATION_CUES]
     if not kept:  # "No", "No no no": a refusal in itself, with nothing in its scope to negate
         return False, " ".join(words)
     return negated, " ".join(kept)
@@ -338,13 +333,13 @@ def head_scores(probabilities: Any) -> list[float]:
 
 
 class EncoderHeadModel(SentimentModel):
-    """The default model: a sentence encoder plus the committed 3-class linear head."""
+    """The earlier default (``"minilm"``): a frozen sentence encoder plus a 3-class linear head."""
 
     def __init__(
         self,
         encoder_path: str | Path | None = None,
         head_path: str | Path = HEAD_PATH,
-        name: str = DEFAULT_MODEL,
+        name: str = HEAD_MODEL,
     ) -> None:
         super().__init__(name)
         self.encoder = SentenceEncoder(encoder_path)
@@ -466,10 +461,13 @@ def load_sentiment(name: str | None = None, **options: Any) -> SentimentModel:
     """Load a sentiment model once and return the same object on later calls.
 
     Args:
-        name: ``None`` or ``"minilm"`` -> the default encoder + committed head (options
-            ``encoder_path``, ``head_path``); ``"vader"`` -> VADER; anything else -> a Hugging
-            Face sequence-classification checkpoint by local path or hub id (options
-            ``label_values={label: value}``, ``max_tokens``).
+        name: ``None`` or ``"student"`` -> the default: MiniLM with fine-tuned top layers
+            (:mod:`voicereward.sentiment_student`; options ``encoder_path``, ``weights_path``);
+            ``"minilm"`` -> the earlier frozen encoder + linear head (``encoder_path``,
+            ``head_path``); ``"llm"`` -> a small language model read few-shot
+            (:mod:`voicereward.llm_sentiment`; needs the ``llm`` extra); ``"vader"`` -> VADER;
+            anything else -> a Hugging Face sequence-classification checkpoint by local path
+            or hub id (options ``label_values={label: value}``, ``max_tokens``).
         options: backend options, as listed; part of the cache key.
 
     Raises:
@@ -484,8 +482,19 @@ def load_sentiment(name: str | None = None, **options: Any) -> SentimentModel:
 
 
 _OPTIONS = {
-    DEFAULT_MODEL: {"encoder_path", "head_path"},
+    STUDENT_MODEL: {"encoder_path", "weights_path"},
+    HEAD_MODEL: {"encoder_path", "head_path"},
     VADER_MODEL: set(),
+    LLM_MODEL: {
+        "model",
+        "gguf_path",
+        "size",
+        "sha256",
+        "model_dir",
+        "prompts",
+        "labels",
+        "batch_size",
+    },
 }
 
 
@@ -496,8 +505,16 @@ def _build(name: str, options: Mapping[str, Any]) -> SentimentModel:
         raise SentimentModelError(
             f"unknown option(s) {unknown} for sentiment model {name!r}; allowed: {sorted(allowed)}"
         )
-    if name == DEFAULT_MODEL:
+    if name == STUDENT_MODEL:
+        from voicereward.sentiment_student import StudentModel
+
+        return StudentModel(**options)
+    if name == HEAD_MODEL:
         return EncoderHeadModel(**options)
     if name == VADER_MODEL:
         return VaderModel()
+    if name == LLM_MODEL:
+        from voicereward.llm_sentiment import LanguageModelSentiment
+
+        return LanguageModelSentiment(**options)
     return ClassifierModel(name, **options)

@@ -63,6 +63,7 @@ from voicereward.sentiment import (
 TEMPLATES_PATH = corpora.CORPORA_DIR / "sentiment_templates.csv"
 SLOTS_PATH = corpora.CORPORA_DIR / "sentiment_slots.csv"
 HELDOUT_PATH = corpora.CORPORA_DIR / "heldout_feedback.csv"
+TASK_FEEDBACK_PATH = corpora.CORPORA_DIR / "task_feedback_eval.csv"
 
 SIGNALS = ("lexicon", "multiword", "frames", "negation", "exhortation", "neutral")
 # The shipped head's signals: "multiword" and "exhortation" are left out because they did not
@@ -159,10 +160,21 @@ def dataset_texts(path: str | os.PathLike | None = None) -> list[LabelledText]:
 
 @dataclass(frozen=True)
 class Exclusions:
-    """Normalised evaluation phrases, and the words that are single-word phrases."""
+    """Normalised evaluation phrases, words that are single-word phrases, and phrases that
+    may not appear inside a longer text either."""
 
     phrases: frozenset[str]
     words: frozenset[str]
+    inside: frozenset[str] = frozenset()
+
+    @classmethod
+    def of_all(cls, *lists: Iterable[str]) -> Exclusions:
+        """Exclusions for generated training text (the student): every evaluation text as a
+        phrase, and each multi-word one also inside longer texts ("you really nailed it"
+        contains "nailed it"), so a phrase is never learnt in a frame either. Single words
+        ("good") stay usable inside texts: a model must know them to read any feedback."""
+        phrases = frozenset(corpora.normalize(t) for texts in lists for t in texts)
+        return cls(phrases, frozenset(), frozenset(p for p in phrases if " " in p))
 
     @classmethod
     def of(cls, dataset: Iterable[str], heldout: Iterable[str] = ()) -> Exclusions:
@@ -176,9 +188,13 @@ class Exclusions:
         return cls(phrases, frozenset(p for p in dataset_phrases if p and " " not in p))
 
     def excludes(self, text: str) -> bool:
-        """True when ``text`` is an evaluation phrase or contains a single-word one."""
+        """True when ``text`` is an evaluation phrase, contains a single-word one, or contains
+        one of the phrases excluded inside texts."""
         key = corpora.normalize(text)
-        return key in self.phrases or any(word in self.words for word in key.split())
+        if key in self.phrases or any(word in self.words for word in key.split()):
+            return True
+        padded = f" {key} "
+        return any(f" {phrase} " in padded for phrase in self.inside)
 
 
 def default_exclusions() -> Exclusions:

@@ -1,25 +1,15 @@
-"""Text normalisation and word error rate, for comparing transcripts with what was said.
+"""Word error rate, for comparing transcripts with what was said.
 
-The normalisation is deliberately light, so that an "exact match" still means the words were
-right: lower case, typographic apostrophes made plain, punctuation other than in-word
-apostrophes and hyphens removed (hyphens become spaces), whitespace collapsed. Numbers and
-contractions are left as they are ("that's" and "that is" differ).
+Texts are compared after :func:`voicereward.text.normalize`, the project's one normaliser:
+case, punctuation, contractions ("that's" == "that is") and fillers ("uh") do not count.
 """
 
 from __future__ import annotations
 
-import re
+from voicereward.text import normalize
 
-_APOSTROPHES = str.maketrans({"\u2019": "'", "\u2018": "'", "`": "'"})
-_NOT_WORD = re.compile(r"[^\w\s']+")
-_STRAY_APOSTROPHE = re.compile(r"(?<!\w)'|'(?!\w)")
-
-
-def normalize_text(text: str) -> str:
-    """Lower-case words without punctuation: ``"Well done!"`` -> ``"well done"``."""
-    plain = text.translate(_APOSTROPHES).lower().replace("-", " ")
-    plain = _STRAY_APOSTROPHE.sub(" ", _NOT_WORD.sub(" ", plain))
-    return " ".join(plain.split())
+# One normaliser for the whole project (casing, punctuation, contractions, fillers).
+normalize_text = normalize
 
 
 def word_errors(reference: str, hypothesis: str) -> tuple[int, int]:

@@ -1,0 +1,140 @@
+"""The default sentiment model: its generated training set (no leakage), weights, metadata."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from voicereward import sentiment_student as student
+from voicereward import sentiment_train, utterances
+from voicereward.sentiment import STUDENT_PATH, SentimentModelError, load_sentiment
+from voicereward.text import normalize
+
+
+@pytest.fixture(scope="module")
+def examples():
+    return student.training_examples()[0]
+
+
+def test_no_evaluation_text_reaches_training(examples):
+    lists = student.evaluation_lists()
+    assert set(lists) == {"dataset", "heldout", "task_feedback"}
+    evaluation = {normalize(t.text) for texts in lists.values() for t in texts}
+    assert len(evaluation) > 400
+    multiword = [p for p in evaluation if " " in p]
+    for example in examples:
+        assert example.text not in evaluation
+        padded = f" {example.text} "
+        assert not any(f" {phrase} " in padded for phrase in multiword), example.text
+
+
+def test_the_generator_would_produce_evaluation_texts_without_the_exclusion():
+    # The premise of the test above: the exclusion really removes something.
+    excluded = utterances.generate(student.student_exclusions().excludes).excluded
+    unfiltered = {u.text for u in utterances.generate().utterances}
+    assert excluded > 50
+    assert "nope" in unfiltered and "no way" in unfiltered
+
+
+def test_exclusions_of_all_drop_phrases_inside_texts_but_keep_single_words():
+    rule = sentiment_train.Exclusions.of_all(["Nailed it", "Good"], ["Not great"])
+    assert rule.excludes("nailed it") and rule.excludes("You really NAILED it!")
+    assert rule.excludes("good") and rule.excludes("that was not great at all")
+    assert not rule.excludes("good move") and not rule.excludes("not greatly")
+
+
+def test_training_set_covers_every_kind_and_label(examples):
+    kinds = {(e.kind, e.label) for e in examples}
+    for kind in ("praise", "idiom", "hedge", "exclamation"):
+        assert (kind, 1) in kinds
+    for kind in ("criticism", "correction", "retry", "idiom", "hedge", "exclamation"):
+        assert (kind, -1) in kinds
+    assert ("negated", 1) in kinds and ("negated", -1) in kinds and ("neutral", 0) in kinds
+    assert all(e.text == normalize(e.text) for e in examples)
+    assert len({e.text for e in examples}) == len(examples)
+
+
+def test_negated_praise_is_criticism_and_negated_criticism_praise(examples):
+    labels = {e.text: e.label for e in examples if e.kind == "negated"}
+    assert labels["that was not splendid"] == -1
+    assert labels["not messy at all"] == 1
+
+
+def test_generation_is_deterministic():
+    first, second = utterances.generate(seed=3), utterances.generate(seed=3)
+    assert first.utterances == second.utterances
+    assert first.utterances != utterances.generate(seed=4).utterances
+
+
+def test_surface_variants_collapse_under_normalisation():
+    generated = utterances.generate()
+    assert generated.variants_collapsed > 1000  # capitalised / punctuated / filler variants
+
+
+def test_metadata_describes_the_committed_weights():
+    meta = json.loads(STUDENT_PATH.with_suffix(".json").read_text())
+    assert meta["weights_path"] == STUDENT_PATH.name
+    assert meta["hyperparameters"]["trained_layers"] == student.TRAINED_LAYERS
+    stats = student.training_examples(meta["hyperparameters"]["seed"])[1]
+    assert meta["training_set"]["utterances"] == stats["utterances"]
+    assert meta["training_set"]["counts"] == stats["counts"]
+    for name, entry in meta["training_set"]["evaluation_lists"].items():
+        path = {
+            "dataset": sentiment_train.corpora.DATASET_PATH,
+            "heldout": sentiment_train.HELDOUT_PATH,
+            "task_feedback": sentiment_train.TASK_FEEDBACK_PATH,
+        }[name]
+        assert entry["sha256"] == sentiment_train.file_sha256(path)
+
+
+def test_committed_accuracies_are_what_the_shipped_model_measures():
+    meta = json.loads(STUDENT_PATH.with_suffix(".json").read_text())
+    model = load_sentiment()
+    for name, texts in student.evaluation_lists().items():
+        scores = model.score_batch([t.text for t in texts])
+        measured = sentiment_train.accuracy(scores, [t.label for t in texts])
+        assert meta["accuracy"][name] == pytest.approx(measured, abs=1e-9), name
+
+
+def test_wrong_weights_file_is_a_clear_error(tmp_path):
+    import torch
+    from safetensors.torch import save_file
+
+    with pytest.raises(SentimentModelError, match="not found"):
+        student.StudentModel(weights_path=tmp_path / "none.safetensors")
+    bogus = tmp_path / "bogus.safetensors"
+    save_file({"weight": torch.zeros(3, 4)}, str(bogus))
+    with pytest.raises(SentimentModelError, match="not a student model"):
+        student.StudentModel(weights_path=bogus)
+
+
+def test_teacher_labels_are_written_resumably(tmp_path):
+    class Teacher:
+        calls: list[list[str]] = []
+
+        def probabilities(self, texts):
+            import torch
+
+            self.calls.append(list(texts))
+            return torch.tensor([[0.2, 0.3, 0.5]] * len(texts))
+
+    path = tmp_path / "labels.csv"
+    teacher = Teacher()
+    assert student.label_with_teacher(["Good job", "uh, good job", "Bad"], teacher, path) == 2
+    assert student.label_with_teacher(["good job", "Too far"], teacher, path) == 1
+    assert teacher.calls == [["good job", "bad"], ["too far"]]
+    labels = student.read_teacher_labels(path)
+    assert labels == {t: [0.2, 0.3, 0.5] for t in ("good job", "bad", "too far")}
+
+
+def test_training_is_deterministic_and_writes_weights_and_metadata(tmp_path):
+    out = tmp_path / "student.safetensors"
+    meta = student.train(out=out, teacher_labels=None, epochs=1, max_examples=48)
+    first = out.read_bytes()
+    student.train(out=out, teacher_labels=None, epochs=1, max_examples=48)
+    assert out.read_bytes() == first
+    assert json.loads(out.with_suffix(".json").read_text()) == meta
+    assert set(meta["accuracy"]) >= {"dataset", "heldout", "task_feedback"}
+    model = student.StudentModel(weights_path=out)
+    assert -1.0 <= model.score("good job") <= 1.0

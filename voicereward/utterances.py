@@ -1,0 +1,673 @@
+"""A generator of spoken task feedback, each utterance with the label its construction implies.
+
+The default sentiment model (:mod:`voicereward.sentiment_student`) is trained on these texts.
+They are built from small hand-written grammars, one per kind of feedback a person gives a
+robot that carries a table with them:
+
+- ``praise`` / ``criticism``: an evaluative word alone or in a frame ("that was {adj}", "what a
+  {adj} {noun}", "{adj} {noun}, robot"), with intensifiers ("really", "so");
+- ``negated``: the same words negated ("that was not {adj}", "not a {adj} {noun}"): negated
+  praise is criticism, negated criticism ("not bad") is praise;
+- ``correction``: directions and amounts that say the action was wrong ("a bit higher",
+  "the other way", "too far", "lower your end");
+- ``retry``: asking for a repeat ("give it another go");
+- ``idiom``: fixed expressions ("bang on", "you blew it");
+- ``hedge``: softened judgements ("i think that is fine", "kind of sloppy");
+- ``exclamation``: interjections ("hooray", "oh no");
+- ``action``: what the robot did, judged through verbs and nouns rather than adjectives ("you
+  pulled it off", "you spilled it"), and their negations ("you did not drop it", "no wobbles
+  at all" are praise; "you didn't get it right" is criticism), and comparatives ("that could be
+  better" is criticism);
+- ``neutral``: instructions and remarks that judge nothing ("we walk to the door").
+
+Each template may take ASR-style variants (:func:`surface_variants`): capitalisation,
+punctuation, a leading filler, repetition. Texts are normalised (:func:`voicereward.text.normalize`)
+and deduplicated, so a variant that normalises to an earlier text is counted, not kept twice.
+
+Nothing here is copied from an evaluation list; :class:`voicereward.sentiment_train.Exclusions`
+drops any generated text that equals an evaluation phrase or contains a multi-word one.
+"""
+
+from __future__ import annotations
+
+import itertools
+import random
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from voicereward.text import normalize
+
+POSITIVE_WORDS = (
+    "good great nice excellent perfect wonderful fantastic brilliant superb lovely smooth steady "
+    "solid neat splendid terrific awesome amazing impressive accurate precise gentle careful "
+    "lovely correct decent flawless graceful spotless tidy stable"
+).split()
+NEGATIVE_WORDS = (
+    "bad terrible awful wrong poor sloppy clumsy shaky jerky crooked uneven careless rough "
+    "horrible dreadful lousy messy incorrect unsteady lopsided wobbly hopeless weak rubbish "
+    "useless abrupt clunky"
+).split()
+# Negative words whose negation reads naturally as praise ("not bad at all").
+NEGATABLE_NEGATIVE = "bad terrible awful wrong poor sloppy shaky horrible messy rough".split()
+NOUNS = "job work move try attempt lift effort timing reaction motion step one turn".split()
+INTENSIFIERS = ("really", "very", "so", "pretty", "quite", "truly", "super")
+SUBJECTS = ("that", "this", "it", "that one", "this one", "the last one", "your move")
+
+PRAISE_FRAMES = (
+    "{adj}",
+    "{adj} {noun}",
+    "{int} {adj}",
+    "that was {adj}",
+    "that was {int} {adj}",
+    "{subj} was {adj}",
+    "{subj} is {adj}",
+    "that is a {adj} {noun}",
+    "that was a {adj} {noun}",
+    "what a {adj} {noun}",
+    "{adj} {noun} robot",
+    "{adj} {noun} there",
+    "you did a {adj} job",
+    "that looks {adj}",
+    "{int} {adj} {noun}",
+    "yes {adj}",
+    "oh {adj}",
+    "{adj} {adj}",
+)
+NEGATED_FRAMES = (
+    "not {adj}",
+    "not {int} {adj}",
+    "that was not {adj}",
+    "that is not {adj}",
+    "that wasn't {adj}",
+    "that isn't {adj}",
+    "{subj} was not {adj}",
+    "not a {adj} {noun}",
+    "that was not a {adj} {noun}",
+    "not {adj} at all",
+    "that's not {adj}",
+    "it's not {adj}",
+    "nothing {adj} about that",
+    "i don't think that was {adj}",
+    "no that was not {adj}",
+    "never {adj}",
+)
+POSITIVE_IDIOMS = (
+    "bang on",
+    "dead right",
+    "right on target",
+    "that hit the spot",
+    "you made it",
+    "like a charm",
+    "works like a charm",
+    "that is the way to do it",
+    "that is what i wanted",
+    "you got the hang of it",
+    "hats off",
+    "you are a star",
+    "top marks",
+    "gold star",
+    "that is the stuff",
+    "keep that up",
+    "keep doing it like that",
+    "stay right there",
+    "that is how you do it",
+    "you are getting there",
+    "much better now",
+    "better this time",
+    "big improvement",
+    "way better",
+    "you did great",
+    "thank you robot",
+    "thanks that was helpful",
+    "i like it",
+    "love it",
+    "i am pleased",
+    "that made me happy",
+    "yes that is the one",
+    "yes like that",
+    "you are doing well",
+    "all good",
+    "looks right to me",
+    "couldn't have asked for more",
+    "no mistakes this time",
+    "no problems there",
+    "nothing wrong there",
+    "you didn't miss",
+    "not a single wobble",
+)
+NEGATIVE_IDIOMS = (
+    "way off the mark",
+    "miles away",
+    "not even nearly",
+    "that missed",
+    "you missed",
+    "you blew that",
+    "you messed up",
+    "you messed it up",
+    "you ruined it",
+    "that is a mess",
+    "what a disaster",
+    "that went badly",
+    "that failed again",
+    "i hate it",
+    "i did not like that",
+    "that is not what i wanted",
+    "that is not what i asked",
+    "you did not listen",
+    "you are not listening",
+    "you did not get it right",
+    "that is worse",
+    "even worse now",
+    "that was worse than before",
+    "you made it worse again",
+    "no thank you",
+    "wrong wrong wrong",
+    "you tipped it",
+    "you tilted it",
+    "it is tilting",
+    "it is crooked now",
+    "the cup is sliding",
+    "everything fell off",
+    "you nearly dropped it",
+    "careful you will drop it",
+    "that is not balanced",
+    "it is not level",
+)
+CORRECTIONS = (
+    "{amount} {direction}",
+    "{direction} please",
+    "go {direction}",
+    "move it {direction}",
+    "{direction} {direction}",
+    "no {direction}",
+    "no go {direction}",
+    "you should go {direction}",
+    "it needs to go {direction}",
+    "bring it {updown} {amount2}",
+    "{verb} your end",
+    "{verb} your side",
+    "{verb} it {amount2}",
+    "{verb} it",
+    "too {height}",
+    "way too {height}",
+    "much too {height}",
+    "your end is too {height}",
+    "it is too {height}",
+    "still too {height}",
+)
+DIRECTIONS = ("up", "down", "higher", "lower", "to the left", "to the right", "back")
+UPDOWN = ("up", "down")
+AMOUNTS = ("a bit", "a little", "slightly", "a touch", "more", "much more", "a lot")
+AMOUNTS2 = ("a bit", "a little", "more", "a little more", "slightly")
+VERBS = ("raise", "lower", "lift", "drop")
+HEIGHTS = ("high", "low", "fast", "slow", "far", "much", "little", "early", "late")
+FIXED_CORRECTIONS = (
+    "the opposite way",
+    "other way round",
+    "the wrong way",
+    "wrong side",
+    "that was the wrong direction",
+    "you went the wrong way",
+    "you moved the wrong way",
+    "not up down",
+    "not down up",
+    "opposite direction please",
+    "you went too far",
+    "you overdid it",
+    "that was too much",
+    "that was not enough",
+    "more than that",
+    "less than that",
+    "go back a bit",
+    "undo it",
+    "reverse that",
+    "no the other direction",
+    "stop you went too far",
+    "stop that",
+    "stop stop stop",
+    "hold on no",
+    "wait no",
+)
+RETRIES = (
+    "give it another go",
+    "have another try",
+    "try it again",
+    "try one more time",
+    "do that again",
+    "do it once more",
+    "redo that",
+    "repeat that please",
+    "again from the start",
+    "start from the beginning",
+    "let us try again",
+    "let us do it again",
+    "one more go",
+    "another try please",
+    "back to the start",
+    "that needs another try",
+)
+HEDGES_POSITIVE = (
+    "i think that is {adj}",
+    "that seems {adj}",
+    "kind of {adj}",
+    "fairly {adj}",
+    "almost {adj}",
+    "mostly {adj}",
+    "i guess that was {adj}",
+    "probably {adj}",
+)
+EXCLAMATIONS_POSITIVE = (
+    "hooray",
+    "yippee",
+    "wow",
+    "wow wow",
+    "yes yes",
+    "yes",
+    "yeah",
+    "yay",
+    "ooh nice",
+    "whoo",
+    "oh yes",
+    "yes exactly that",
+)
+EXCLAMATIONS_NEGATIVE = (
+    "oh no",
+    "oh dear",
+    "whoops",
+    "ouch",
+    "yikes",
+    "ugh no",
+    "oh no no",
+    "no",
+    "nope",
+    "nah",
+    "no way",
+    "no no",
+    "eek",
+)
+NEUTRAL = (
+    "we {walk} to the {place}",
+    "let us {walk} to the {place}",
+    "now we {walk} to the {place}",
+    "i am going to {walk} to the {place}",
+    "the {thing} is on the {place}",
+    "there is a {thing} on the table",
+    "can you see the {thing}",
+    "look at the {thing}",
+    "i will {act} my end now",
+    "i am going to {act} my side",
+    "get ready",
+    "ready",
+    "on my count",
+    "one two three",
+    "here we go",
+    "next round",
+    "the next one",
+    "let us begin",
+    "wait for me",
+    "the table is {material}",
+    "this table is made of {material}",
+    "it is {time} o'clock",
+    "put the table by the {place}",
+    "carry it to the {place}",
+    "watch the {thing}",
+    "i need to rest a minute",
+    "the {thing} is {colour}",
+)
+NEUTRAL_SLOTS = {
+    "walk": ("walk", "go", "move", "head"),
+    "place": ("door", "kitchen", "window", "wall", "corner", "hallway", "garden", "desk"),
+    "thing": ("cup", "box", "book", "camera", "lamp", "plate", "bottle", "ball"),
+    "act": ("lift", "hold", "carry", "move"),
+    "material": ("wooden", "heavy", "metal", "plastic", "wide", "long"),
+    "time": ("two", "three", "four", "five", "six"),
+    "colour": ("red", "blue", "green", "yellow", "white"),
+}
+# Verbs of success and of failure, in "you {verb} it" and negated ("you did not {verb} it").
+SUCCESS_VERBS = (
+    "figured out",
+    "managed",
+    "pulled off",
+    "sorted",
+    "solved",
+    "fixed",
+    "cracked",
+    "aced",
+    "got right",
+    "handled",
+    "mastered",
+    "did right",
+    "balanced",
+    "levelled",
+    "steadied",
+)
+FAILURE_VERBS = (
+    "dropped",
+    "tipped",
+    "spilled",
+    "missed",
+    "messed up",
+    "botched",
+    "fumbled",
+    "ruined",
+    "broke",
+    "overshot",
+    "tilted",
+    "bumped",
+    "wobbled",
+    "rushed",
+    "jerked",
+)
+# Present-tense forms for negation ("you did not drop it").
+FAILURE_BASES = (
+    "drop",
+    "tip",
+    "spill",
+    "miss",
+    "mess up",
+    "botch",
+    "fumble",
+    "ruin",
+    "break",
+    "bump",
+    "rush",
+    "jerk",
+    "shake",
+    "wobble",
+)
+PROBLEM_NOUNS = (
+    "errors",
+    "problems",
+    "issues",
+    "wobbles",
+    "drops",
+    "spills",
+    "slips",
+    "bumps",
+    "faults",
+    "worries",
+    "trouble",
+    "tilting",
+    "shaking",
+)
+ACTION_FRAMES_POSITIVE = (
+    "you {success} it",
+    "you {success} it nicely",
+    "you really {success} it",
+    "yes you {success} it",
+    "you {success} that one",
+    "and you {success} it",
+    "you did not {fail} it",
+    "you didn't {fail} it this time",
+    "you never {fail} it",
+    "no {problem}",
+    "no {problem} at all",
+    "no {problem} this time",
+    "there were no {problem}",
+    "i see no {problem}",
+    "not a single one of the {problem}",
+    "nothing to {fixverb}",
+    "nothing to {fixverb} there",
+    "i can not {fault} that",
+    "i can not {fault} it",
+    "could not have been better",
+    "could not be happier",
+    "you could not have done it better",
+    "it could be worse",
+)
+ACTION_FRAMES_NEGATIVE = (
+    "you {failed} it",
+    "you {failed} it again",
+    "oh you {failed} it",
+    "you {failed} that one",
+    "you did not {succeed} it",
+    "you didn't {succeed} it",
+    "you never {succeed} it",
+    "that could be better",
+    "that could have been better",
+    "you could do better than that",
+    "it needs work",
+    "that needs improvement",
+    "needs more work",
+    "still needs work",
+    "not there at all",
+    "not quite there yet",
+    "that was not it at all",
+)
+FIX_VERBS = ("fix", "change", "correct", "improve", "worry about")
+FAULT_VERBS = ("fault", "criticise", "complain about", "fault you on")
+SUCCESS_BASES = ("figure out", "manage", "pull off", "get right", "handle", "solve", "fix")
+EXTRA_POSITIVE_IDIOMS = (
+    "you cracked it",
+    "textbook stuff",
+    "textbook move",
+    "cracking job",
+    "smashing job",
+    "nice going",
+    "good going",
+    "you rock",
+    "kudos",
+    "right as rain",
+    "in the bag",
+    "a plus",
+    "gold medal",
+    "chef's kiss",
+    "spot on work",
+    "that's my robot",
+    "attaboy",
+    "okay good",
+    "ok that is fine",
+    "alright that is good",
+    "fine by me",
+    "works for me",
+    "sounds good",
+    "looks good to me",
+    "yep",
+    "yep good",
+    "yup",
+    "mm hm yes",
+    "sure that is good",
+    "you're a legend",
+    "champion",
+    "you champion",
+    "nice and easy",
+    "easy does it well done",
+)
+EXTRA_NEGATIVE_IDIOMS = (
+    "meh",
+    "not good at all robot",
+    "what are you doing",
+    "what was that about",
+    "are you kidding",
+    "seriously no",
+    "come on",
+    "oh come on now",
+    "that is a fail",
+    "total fail",
+    "you dropped it again",
+    "you lost the balance",
+    "off balance",
+    "out of balance",
+    "lopsided again",
+    "that's not it either",
+    "wrong again robot",
+    "bummer",
+    "boo",
+    "thumbs down",
+    "zero out of ten",
+    "two out of ten",
+    "bad call",
+    "wrong call",
+)
+NEUTRAL_VERBS = ("grab", "hold", "take", "mind", "check", "find", "move", "turn", "push", "pull")
+NEUTRAL_OBJECTS = (
+    "the handle",
+    "the edge",
+    "the step",
+    "the corner",
+    "the rug",
+    "the cable",
+    "the other end",
+    "the leg",
+    "the chair",
+    "the light switch",
+)
+NEUTRAL_REMARKS = (
+    "the floor is wet",
+    "the door is open",
+    "the window is closed",
+    "it is getting late",
+    "we will stop at the corner",
+    "we'll stop at the door",
+    "i'm going to walk now",
+    "here comes the next one",
+    "this is the last one",
+    "that was the third try",
+    "the camera is on",
+    "my hands are full",
+    "it is cold in here",
+    "the lights are off",
+    "we have two more to go",
+    "i am holding my end",
+    "i will count to three",
+)
+FILLERS = ("uh", "um", "hmm", "er")
+
+
+@dataclass(frozen=True)
+class Utterance:
+    """One generated text, its label (-1, 0, +1) and the kind of feedback it is."""
+
+    text: str
+    label: int
+    kind: str
+
+
+def _frames(frames, words, label, kind, rng: random.Random) -> Iterator[Utterance]:
+    for frame in frames:
+        for word in words:
+            text = frame.format(
+                adj=word,
+                noun=rng.choice(NOUNS),
+                int=rng.choice(INTENSIFIERS),
+                subj=rng.choice(SUBJECTS),
+            )
+            yield Utterance(text, label, kind)
+
+
+def _slots(pattern: str, slots: dict[str, tuple[str, ...]]) -> Iterator[str]:
+    names = [name for name in slots if "{" + name + "}" in pattern]
+    for values in itertools.product(*(slots[name] for name in names)):
+        yield pattern.format(**dict(zip(names, values, strict=True)))
+
+
+def base_utterances(seed: int = 0) -> list[Utterance]:
+    """Every template filled (slot combinations of a template are capped by sampling)."""
+    rng = random.Random(seed)
+    out: list[Utterance] = []
+    out += _frames(PRAISE_FRAMES, POSITIVE_WORDS, 1, "praise", rng)
+    out += _frames(PRAISE_FRAMES, NEGATIVE_WORDS, -1, "criticism", rng)
+    out += _frames(NEGATED_FRAMES, POSITIVE_WORDS, -1, "negated", rng)
+    out += _frames(NEGATED_FRAMES, NEGATABLE_NEGATIVE, 1, "negated", rng)
+    out += [Utterance(t, 1, "idiom") for t in POSITIVE_IDIOMS]
+    out += [Utterance(t, -1, "idiom") for t in NEGATIVE_IDIOMS]
+    correction_slots = {
+        "amount": AMOUNTS,
+        "amount2": AMOUNTS2,
+        "direction": DIRECTIONS,
+        "updown": UPDOWN,
+        "verb": VERBS,
+        "height": HEIGHTS,
+    }
+    for pattern in CORRECTIONS:
+        filled = sorted(set(_slots(pattern, correction_slots)))
+        out += [Utterance(t, -1, "correction") for t in rng.sample(filled, min(12, len(filled)))]
+    out += [Utterance(t, -1, "correction") for t in FIXED_CORRECTIONS]
+    out += [Utterance(t, -1, "retry") for t in RETRIES]
+    out += _frames(HEDGES_POSITIVE, POSITIVE_WORDS[:16], 1, "hedge", rng)
+    out += _frames(HEDGES_POSITIVE, NEGATIVE_WORDS[:12], -1, "hedge", rng)
+    out += [Utterance(t, 1, "exclamation") for t in EXCLAMATIONS_POSITIVE]
+    out += [Utterance(t, -1, "exclamation") for t in EXCLAMATIONS_NEGATIVE]
+    action_slots = {
+        "success": SUCCESS_VERBS,
+        "fail": FAILURE_BASES,
+        "problem": PROBLEM_NOUNS,
+        "fixverb": FIX_VERBS,
+        "fault": FAULT_VERBS,
+        "failed": FAILURE_VERBS,
+        "succeed": SUCCESS_BASES,
+    }
+    for frames, label in ((ACTION_FRAMES_POSITIVE, 1), (ACTION_FRAMES_NEGATIVE, -1)):
+        for pattern in frames:
+            filled = sorted(set(_slots(pattern, action_slots)))
+            sample = rng.sample(filled, min(10, len(filled)))
+            out += [Utterance(t, label, "action") for t in sample]
+    out += [Utterance(t, 1, "idiom") for t in EXTRA_POSITIVE_IDIOMS]
+    out += [Utterance(t, -1, "idiom") for t in EXTRA_NEGATIVE_IDIOMS]
+    commands = [f"{verb} {obj}" for verb in NEUTRAL_VERBS for obj in NEUTRAL_OBJECTS]
+    out += [Utterance(t, 0, "neutral") for t in rng.sample(commands, 60)]
+    out += [Utterance(t, 0, "neutral") for t in NEUTRAL_REMARKS]
+    for pattern in NEUTRAL:
+        filled = sorted(set(_slots(pattern, NEUTRAL_SLOTS)))
+        out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(10, len(filled)))]
+    return out
+
+
+def surface_variants(text: str, rng: random.Random) -> list[str]:
+    """ASR-style spellings of a text: capitalised and punctuated, a filler, a repetition."""
+    capitalised = text[:1].upper() + text[1:]
+    variants = [capitalised + rng.choice((".", "!", "?", "")), f"{rng.choice(FILLERS)}, {text}"]
+    words = text.split()
+    if 1 <= len(words) <= 3:
+        variants.append(f"{text}, {text}")
+    return variants
+
+
+@dataclass
+class GeneratedSet:
+    """Normalised, deduplicated utterances and what was dropped on the way."""
+
+    utterances: list[Utterance]
+    variants_collapsed: int  # surface variants that normalised to an earlier text
+    conflicts: int  # texts generated with two different labels (first label kept)
+    excluded: int  # dropped by the exclusion rule (evaluation texts)
+
+    def counts(self) -> dict[str, dict[str, int]]:
+        """``{kind: {label: n}}``."""
+        table: dict[str, dict[str, int]] = {}
+        for (kind, label), n in sorted(Counter((u.kind, u.label) for u in self.utterances).items()):
+            table.setdefault(kind, {})[str(label)] = n
+        return table
+
+
+def generate(excludes=None, seed: int = 0, repetitions: bool = True) -> GeneratedSet:
+    """The training utterances, normalised and deduplicated, in a deterministic order.
+
+    Args:
+        excludes: ``text -> bool``, true for texts that must not be trained on.
+        seed: seeds the slot sampling and the surface variants.
+        repetitions: also generate the "good job, good job" repetition variants.
+    """
+    rng = random.Random(seed)
+    seen: dict[str, int] = {}
+    kept: list[Utterance] = []
+    collapsed = conflicts = excluded = 0
+    for base in base_utterances(seed):
+        texts = [base.text] + surface_variants(base.text, rng)
+        if not repetitions:
+            texts = texts[:3]
+        for number, text in enumerate(texts):
+            key = normalize(text)
+            if not key:
+                continue
+            if key in seen:
+                conflicts += seen[key] != base.label
+                collapsed += number > 0
+                continue
+            seen[key] = base.label
+            if excludes is not None and excludes(key):
+                excluded += 1
+                continue
+            kept.append(Utterance(key, base.label, base.kind))
+    return GeneratedSet(kept, collapsed, conflicts, excluded)
