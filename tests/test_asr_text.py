@@ -9,8 +9,8 @@ from voicereward.asr.text import normalize_text, word_error_rate, word_errors
     ("raw", "normal"),
     [
         ("Well done!", "well done"),
-        ("  No, that's   wrong. ", "no that's wrong"),
-        ("That\u2019s it", "that's it"),
+        ("  No, that's   wrong. ", "no that is wrong"),
+        ("That\u2019s it", "that is it"),
         ("Re-do it", "re do it"),
         ("'Quoted'", "quoted"),
         ("", ""),
@@ -20,8 +20,9 @@ def test_normalize_text(raw, normal):
     assert normalize_text(raw) == normal
 
 
-def test_contractions_are_not_expanded():
-    assert normalize_text("That's wrong") != normalize_text("That is wrong")
+def test_contractions_and_fillers_do_not_count():
+    # The project's one normaliser (voicereward.text): "That's" and "That is" say the same.
+    assert normalize_text("That's wrong") == normalize_text("uh, that is wrong")
 
 
 def test_word_errors_counts_edits():

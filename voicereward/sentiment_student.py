@@ -19,7 +19,8 @@ minus every evaluation text and every text containing a multi-word evaluation ph
 probabilities where the teacher labels file has the text (``corpora/student_teacher_labels.csv``,
 written by :func:`label_with_teacher` with the ``llm`` backend, committed so that retraining
 does not need the teacher): loss = ``HARD_WEIGHT`` * CE(label) + (1 - ``HARD_WEIGHT``) *
-CE(teacher). Without a teacher row a text is trained on its label alone.
+CE(teacher). A text without a teacher row, or whose teacher's top label disagrees with its
+construction label, is trained on its label alone (the metadata counts both).
 
 Training is deterministic for a seed: the frozen layers' outputs are computed once, then the top
 layers and the head are trained with AdamW for :data:`EPOCHS` epochs in a seeded order.
@@ -215,7 +216,10 @@ def _targets(examples: Sequence[Utterance], teacher: dict[str, list[float]]) -> 
         hard = [0.0, 0.0, 0.0]
         hard[HEAD_CLASSES.index({-1: "negative", 0: "neutral", 1: "positive"}[example.label])] = 1
         soft = teacher.get(example.text)
-        if soft is None:
+        # The small teacher is often wrong on corrections ("too high" -> neutral): its soft
+        # label is used only where its top label agrees with the construction, so it can shape
+        # confidence but never turn a sign.
+        if soft is None or max(range(3), key=soft.__getitem__) != hard.index(1):
             rows.append(hard)
         else:
             rows.append(
@@ -389,6 +393,10 @@ def train(
             **stats,
             "generator": "voicereward.utterances",
             "teacher_labelled": sum(e.text in teacher for e in examples),
+            "teacher_agrees": sum(
+                e.text in teacher and max(range(3), key=teacher[e.text].__getitem__) == e.label + 1
+                for e in examples
+            ),
             "teacher_labels_file": Path(teacher_labels).name if teacher else None,
             "teacher_labels_sha256": st.file_sha256(teacher_labels) if teacher else None,
             "exclusion": "every text of the evaluation lists, and any text containing a "
