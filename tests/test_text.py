@@ -29,6 +29,8 @@ from voicereward.text import normalize
         ("Uh, oh no", "oh no"),
         ("No no no", "no no no"),
         ("Ten out of 10", "ten out of 10"),
+        ("안녕하세요!", "안녕하세요"),
+        ("snake_case", "snake case"),
         ("'quoted'", "quoted"),
         ("  ", ""),
         ("uh um", ""),

@@ -5,8 +5,8 @@ training text with the evaluation lists) and every sentiment score goes through
 :func:`normalize`, so that the answer never depends on surface form. It
 
 - lower-cases and makes typographic apostrophes plain;
-- reads hyphens as spaces and drops every other character that is not a letter, a digit, a
-  space or an in-word apostrophe (so trailing "." / "!" / "?" and commas vanish);
+- reads hyphens as spaces and drops every other character that is not a letter (of any
+  script), a digit, a space or an in-word apostrophe (so "." / "!" / "?" and commas vanish);
 - expands contractions ("that's" -> "that is", "didn't" -> "did not", "can't" -> "can not",
   "you're" -> "you are"); a possessive "'s" after any other word loses its apostrophe;
 - drops hesitation fillers ("uh", "um", "erm", "hmm", ...), as Whisper's English normaliser
@@ -21,8 +21,9 @@ from __future__ import annotations
 import re
 
 _APOSTROPHES = str.maketrans({"\u2019": "'", "\u2018": "'", "`": "'", "\u00b4": "'"})
-_NOT_WORD = re.compile(r"[^a-z0-9' ]+")
-_STRAY_APOSTROPHE = re.compile(r"(?<![a-z0-9])'|'(?![a-z0-9])")
+# Letters of any script stay (the Korean Vosk model's phrases too); "_" is punctuation here.
+_NOT_WORD = re.compile(r"[^\w' ]+|_")
+_STRAY_APOSTROPHE = re.compile(r"(?<!\w)'|'(?!\w)")
 # Hesitations carry no meaning; a leading "uh," must not change a score.
 FILLERS = frozenset({"uh", "uhh", "um", "umm", "uhm", "er", "erm", "hmm", "hm", "mm", "mmm"})
 _UH_OH = re.compile(r"\buh[\s-]*oh\b")
