@@ -1,6 +1,7 @@
 """voicereward.audio: loading every accepted form, rejecting every bad one, resampling, noise."""
 
 import io
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -85,6 +86,22 @@ def test_resampling_is_anti_aliased():
 
 def test_resample_handles_non_integer_ratios():
     assert resample(tone(440, 1.0, 44100), 44100).size == SAMPLE_RATE
+
+
+def test_an_odd_sample_rate_resamples_cheaply_and_keeps_the_pitch():
+    rate = 383_999  # 16000/383999 has no smaller terms: an exact polyphase filter is huge
+    clip = tone(440, 0.5, rate)
+    tracemalloc.start()
+    try:
+        resampled = resample(clip, rate)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 20_000_000  # the exact ratio's filter alone took 370 MB
+    assert abs(resampled.size - SAMPLE_RATE // 2) <= 1
+    spectrum = np.abs(np.fft.rfft(resampled * np.hanning(resampled.size)))
+    peak_hz = np.argmax(spectrum) * SAMPLE_RATE / resampled.size
+    assert abs(peak_hz - 440) <= 2
 
 
 # --- every class of bad audio raises AudioError -------------------------------------------
@@ -177,6 +194,35 @@ def test_too_long_array_and_file(tmp_path):
     with pytest.raises(AudioError, match="limit is 2 s"):
         load_audio(path, max_seconds=2)
     assert load_audio(path, max_seconds=3).size == long_clip.size
+
+
+def silent_flac(seconds: float, rate: int = 384_000, channels: int = 8) -> bytes:
+    """Silence compresses to almost nothing: 10 s of this is a 32,788-byte file."""
+    frames = np.zeros((int(seconds * rate), channels), dtype=np.int16)
+    return encoded(frames, rate, "FLAC", "PCM_16")
+
+
+def test_a_small_file_that_would_decode_huge_is_refused_before_decoding():
+    flac = silent_flac(10.0)
+    assert len(flac) < 40_000  # passes any byte cap; decoded as float64 it is 245 MB
+    tracemalloc.start()
+    try:
+        with pytest.raises(AudioError, match="would decode to 30,720,000 samples"):
+            load_audio(flac, max_seconds=10)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000
+
+
+def test_the_decoding_bound_follows_max_seconds_and_can_be_raised():
+    flac = silent_flac(0.5)  # 1.5 M samples: over 10 s x 48 kHz stereo, under 30 s x that
+    with pytest.raises(AudioError, match="raise max_samples"):
+        load_audio(flac, max_seconds=10)
+    assert load_audio(flac, max_seconds=30).size == 8000
+    assert load_audio(flac, max_seconds=10, max_samples=2_000_000).size == 8000
+    stereo_48k = encoded(np.zeros((480_000, 2), dtype=np.float32), 48_000, "WAV")
+    assert load_audio(stereo_48k, max_seconds=10).size == 160_000  # 10 s of the budget rate
 
 
 @pytest.mark.parametrize("rate", [0, -16000, 10, 999, 10_000_000, 16000.5, True, "16000"])

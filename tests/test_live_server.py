@@ -5,7 +5,9 @@ from __future__ import annotations
 import io
 import json
 
+import numpy as np
 import pytest
+import soundfile as sf
 from live_helpers import LOCAL_URL, SMALL, ScriptedListener, wait_for, wav_bytes
 from PIL import Image
 from starlette.testclient import TestClient
@@ -112,3 +114,18 @@ def test_the_session_is_saved_when_the_server_stops(tmp_path):
         wait_for(lambda: client.get("/api/state").json()["feedback_applied"] == 1)
     resumed = LiveSession(str(tmp_path), listener, {}, LiveOptions(wait_seconds=0))
     assert resumed.resumed and resumed.counters.feedback_applied == 1
+
+
+def test_uploads_for_other_steps_and_huge_decodes_are_refused_unstored(served, tmp_path):
+    client, _, listener = served
+    step = waiting(client)["step"]
+    for other in (-1, 10**30, step + 99):
+        answer = client.post(f"/api/feedback?step={other}", content=wav_bytes())
+        assert answer.status_code == 409 and "not waiting" in answer.json()["error"], other
+    # 1 s of 8-channel 384 kHz silence: 4 kB of FLAC, 3 M samples once decoded
+    flac = io.BytesIO()
+    sf.write(flac, np.zeros((384_000, 8), dtype=np.int16), 384_000, format="FLAC")
+    answer = client.post(f"/api/feedback?step={step}", content=flac.getvalue())
+    assert answer.status_code == 400 and "would decode to 3,072,000 samples" in answer.text
+    assert listener.heard == 0
+    assert not (tmp_path / "events.jsonl").exists() and not list((tmp_path / "audio").iterdir())

@@ -14,7 +14,14 @@ from voicereward.audio import AudioError
 from voicereward.dqn import train
 from voicereward.errors import UserError
 from voicereward.feedback import OracleTrainer
-from voicereward.live.session import LiveOptions, LiveSession, config_from_dict, resolve_config
+from voicereward.live.record import SessionRecord
+from voicereward.live.session import (
+    LiveOptions,
+    LiveSession,
+    NotAccepted,
+    config_from_dict,
+    resolve_config,
+)
 
 FAST = LiveOptions(wait_seconds=0, checkpoint_seconds=0.05, eval_seconds=60)
 
@@ -133,12 +140,50 @@ def test_unheard_speech_keeps_the_step_waiting_and_is_recorded(tmp_path, open_se
     time.sleep(0.1)
     assert waiting_step(session)["step"] == step
     assert session.counters.steps == step
-    stale = session.give_feedback(step + 99, wav_bytes())
-    assert not stale.applied and "no longer waiting" in stale.message
     session.stop()
     events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
-    assert [e["applied"] for e in events] == [False, False]
+    assert [e["applied"] for e in events] == [False]
     assert all((tmp_path / e["audio"]).is_file() for e in events)
+
+
+def test_uploads_for_a_step_that_is_not_waiting_are_refused_unstored(tmp_path, open_session):
+    listener = ScriptedListener()
+    session = open_session(listener)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    for other in (-1, 10**30, step + 99):
+        with pytest.raises(
+            NotAccepted, match=f"step {other} is not waiting for feedback; nothing was stored"
+        ):
+            session.give_feedback(other, wav_bytes())
+    session.stop()
+    assert listener.heard == 0
+    assert not (tmp_path / "events.jsonl").exists() and not list((tmp_path / "audio").iterdir())
+
+
+def test_stored_utterances_are_capped_per_step_and_per_session(tmp_path, open_session):
+    listener = ScriptedListener()
+    listener.reward = None  # not understood: the step keeps waiting for another try
+    options = LiveOptions(
+        wait_seconds=0, max_utterances_per_step=2, max_utterances=3, eval_seconds=60
+    )
+    session = open_session(listener, options=options)
+    step = wait_for(lambda: waiting_step(session))["step"]
+    for _ in range(2):
+        assert not session.give_feedback(step, wav_bytes()).applied
+    with pytest.raises(NotAccepted, match="already has 2 recordings"):
+        session.give_feedback(step, wav_bytes())
+    assert session.skip(step)
+    step = wait_for(lambda: (w := waiting_step(session)) and w["step"] != step and w)["step"]
+    session.give_feedback(step, wav_bytes())  # a new step may be spoken to again
+    with pytest.raises(NotAccepted, match="holds 3 recordings"):
+        session.give_feedback(step, wav_bytes())
+    session.stop()
+    assert listener.heard == 3 and len(list((tmp_path / "audio").iterdir())) == 3
+    reopened = open_session(listener, options=options)
+    step = wait_for(lambda: waiting_step(reopened))["step"]
+    with pytest.raises(NotAccepted, match="holds 3 recordings"):  # counted from the folder
+        reopened.give_feedback(step, wav_bytes())
+    reopened.stop()
 
 
 def test_skip_and_timeout_go_on_without_feedback_and_keep_the_budget(tmp_path, open_session):
@@ -174,11 +219,13 @@ def test_pause_stops_training_and_the_wait_clock(tmp_path, open_session):
 def test_uploads_that_are_not_usable_audio_are_refused(tmp_path, open_session):
     listener = ScriptedListener()
     options = LiveOptions(wait_seconds=0, max_utterance_seconds=1.0)
-    session = open_session(listener, options=options, start=False)
+    session = open_session(listener, options=options)
+    step = wait_for(lambda: waiting_step(session))["step"]
     with pytest.raises(AudioError, match="the upload is not audio"):
-        session.give_feedback(0, b"<html>not audio</html>")
+        session.give_feedback(step, b"<html>not audio</html>")
     with pytest.raises(AudioError, match="limit is 1 s"):
-        session.give_feedback(0, wav_bytes(seconds=2.0))
+        session.give_feedback(step, wav_bytes(seconds=2.0))
+    session.stop()
     assert listener.heard == 0
     assert not list((tmp_path / "audio").iterdir())
 
@@ -195,17 +242,21 @@ def test_feedbacks_given_from_many_threads_apply_once(tmp_path, open_session):
     listener = ScriptedListener()
     session = open_session(listener)
     step = wait_for(lambda: waiting_step(session))["step"]
-    results = []
-    threads = [
-        threading.Thread(target=lambda: results.append(session.give_feedback(step, wav_bytes())))
-        for _ in range(4)
-    ]
+    results, refused = [], []
+
+    def upload() -> None:
+        try:
+            results.append(session.give_feedback(step, wav_bytes()))
+        except NotAccepted:  # arrived after another thread's feedback resolved the step
+            refused.append(step)
+
+    threads = [threading.Thread(target=upload) for _ in range(4)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
     session.stop()
-    assert sum(r.applied for r in results) == 1
+    assert sum(r.applied for r in results) == 1 and len(results) + len(refused) == 4
     assert session.counters.feedback_applied == 1
 
 
@@ -220,3 +271,33 @@ def test_pressing_push_to_talk_holds_the_wait_clock(tmp_path, open_session):
     time.sleep(0.6)  # twice the wait: without the hold it would have timed out
     assert waiting_step(session)["step"] == step
     assert session.give_feedback(step, wav_bytes()).applied
+
+
+def test_settings_that_fail_leave_no_session_behind(tmp_path):
+    for seed in (-1, 2**70):  # the command line refuses these; a library caller may not
+        with pytest.raises((ValueError, RuntimeError)):
+            LiveSession(str(tmp_path), ScriptedListener(), SMALL | {"seed": seed}, FAST)
+        assert not (tmp_path / "session.json").exists()
+    session = LiveSession(str(tmp_path), ScriptedListener(), SMALL, FAST)  # the folder opens
+    assert session.config.seed == SMALL["seed"] and (tmp_path / "session.json").is_file()
+
+
+def test_a_torn_last_event_line_is_kept_aside_and_the_next_event_is_readable(tmp_path):
+    good = json.dumps({"type": "skip", "step": 0, "episode": 0})
+    torn = '{"time": "2026-12-16T10:00:00", "type": "feedback", "step": 4, "tran'
+    (tmp_path / "events.jsonl").write_text(f"{good}\n{torn}", encoding="utf-8")
+    record = SessionRecord(tmp_path)  # what reopening a session does first
+    record.append_event({"type": "timeout", "step": 4, "episode": 1})
+    assert [e["type"] for e in record.events()] == ["skip", "timeout"]
+    lines = (tmp_path / "events.jsonl").read_text(encoding="utf-8").splitlines()
+    assert len(lines) == 2 and all(json.loads(line) for line in lines)
+    assert (tmp_path / "events.jsonl.torn").read_text(encoding="utf-8") == torn + "\n"
+
+
+def test_a_complete_last_event_without_its_newline_is_kept(tmp_path):
+    last = json.dumps({"type": "skip", "step": 7, "episode": 2})
+    (tmp_path / "events.jsonl").write_text(last, encoding="utf-8")  # cut before the newline
+    record = SessionRecord(tmp_path)
+    record.append_event({"type": "timeout", "step": 8, "episode": 3})
+    assert [e["step"] for e in record.events()] == [7, 8]
+    assert not (tmp_path / "events.jsonl.torn").exists()

@@ -56,7 +56,7 @@ def test_reward_of_a_file_that_is_not_audio_is_none_with_a_reason(tmp_path):
     text = tmp_path / "notes.wav"
     text.write_text("not audio", encoding="utf-8")
     result = CliRunner().invoke(main, ["reward", "--json", str(text)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == 1, result.output  # printed, and the exit status says so
     [record] = _json_lines(result.output)
     assert record["reward"] is None and record["text"] == ""
     assert record["reason"].startswith("invalid audio: ") and "notes.wav" in record["reason"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import io
 import os
-from math import gcd
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +28,17 @@ MAX_SAMPLE_RATE = 384000
 
 MAX_CHANNELS = 16
 
+MAX_SAMPLES_PER_SECOND = 2 * 48000
+"""Decoding budget per second of ``max_seconds``: what 48 kHz stereo needs. A file whose
+header promises more decoded samples (frames x channels) is refused before it is decoded: a
+32 kB FLAC of 8 channels at 384 kHz would otherwise decode to 245 MB of float64."""
+
+MAX_RATIO_TERM = 1000
+"""Resampling ratios use terms of at most this (44.1 -> 16 kHz is 160/441, exact). The
+polyphase filter grows with the terms: an odd rate such as 383,999 Hz (16000/383999) would
+cost 10 s and 370 MB for a 50 ms clip. Such a rate is resampled by the nearest ratio within
+the bound instead, off by well under 0.1% (an inaudible pitch and length change)."""
+
 AudioSource = str | os.PathLike | bytes | bytearray | memoryview | np.ndarray
 """What :func:`load_audio` accepts: a path, the bytes of an audio file, or an array."""
 
@@ -44,6 +55,7 @@ def load_audio(
     sample_rate: int | None = None,
     *,
     max_seconds: float = 30.0,
+    max_samples: int | None = None,
 ) -> np.ndarray:
     """Load and validate audio, returning mono float32 samples at 16 kHz.
 
@@ -53,39 +65,59 @@ def load_audio(
     :param sample_rate: the rate of ``source`` in Hz; required for arrays, ignored for files
         (whose header carries the rate).
     :param max_seconds: longest accepted duration; longer input raises :class:`AudioError`.
+    :param max_samples: most samples (frames x channels) a file may decode to, checked on its
+        header before decoding; default ``max_seconds`` x :data:`MAX_SAMPLES_PER_SECOND`
+        (48 kHz stereo). Raise it for multichannel or high-rate recordings.
     :return: 1-D float32 array at :data:`SAMPLE_RATE`; channels are averaged, other rates are
         resampled with an anti-aliasing polyphase filter.
     :raises AudioError: for empty, unreadable, truncated or corrupt input, NaN/inf samples, an
-        unsupported dtype, an absurd sample rate, or input longer than ``max_seconds``.
+        unsupported dtype, an absurd sample rate, input longer than ``max_seconds``, or a file
+        that would decode to more than ``max_samples`` samples.
     """
+    if max_samples is None:
+        max_samples = int(max_seconds * MAX_SAMPLES_PER_SECOND)
     if isinstance(source, np.ndarray):
         if sample_rate is None:
             raise AudioError("an audio array needs its sample rate: pass sample_rate=<Hz>")
-        samples, rate = _array_to_float(source), _check_rate(sample_rate)
+        mono, rate = _to_mono(_array_to_float(source)), _check_rate(sample_rate)
     elif isinstance(source, (bytes, bytearray, memoryview)):
-        samples, rate = _read_file(io.BytesIO(bytes(source)), "the audio bytes", max_seconds)
+        file = io.BytesIO(bytes(source))
+        mono, rate = _read_file(file, "the audio bytes", max_seconds, max_samples)
     elif isinstance(source, (str, os.PathLike)):
         path = Path(source)
         if not path.is_file():
-            raise AudioError(f"audio file not found: {path}")
-        samples, rate = _read_file(path, str(path), max_seconds)
+            what = "is not a file" if path.exists() else "not found"
+            raise AudioError(f"audio file {what}: {path}")
+        mono, rate = _read_file(path, str(path), max_seconds, max_samples)
     else:
         raise AudioError(
             f"cannot read audio from a {type(source).__name__}: "
             "give a file path, the bytes of an audio file, or a numpy array with sample_rate"
         )
-    mono = _to_mono(samples)
     _check_samples(mono, rate, max_seconds)
     return resample(mono, rate, SAMPLE_RATE)
 
 
 def resample(samples: np.ndarray, from_rate: int, to_rate: int = SAMPLE_RATE) -> np.ndarray:
-    """Resample 1-D audio with an anti-aliased polyphase filter; returns float32."""
+    """Resample 1-D audio with an anti-aliased polyphase filter; returns float32.
+
+    The ratio's terms are kept to at most :data:`MAX_RATIO_TERM` (see there).
+    """
     if from_rate == to_rate:
         return samples.astype(np.float32, copy=False)
-    divisor = gcd(int(from_rate), int(to_rate))
-    resampled = resample_poly(samples.astype(np.float64), to_rate // divisor, from_rate // divisor)
+    up, down = _ratio(int(from_rate), int(to_rate))
+    resampled = resample_poly(samples.astype(np.float64), up, down)
     return resampled.astype(np.float32)
+
+
+def _ratio(from_rate: int, to_rate: int) -> tuple[int, int]:
+    """``(up, down)``: the exact ratio, or the nearest one whose terms fit the bound."""
+    exact = Fraction(to_rate, from_rate)
+    if exact <= 1:
+        ratio = exact.limit_denominator(MAX_RATIO_TERM)
+    else:
+        ratio = 1 / (1 / exact).limit_denominator(MAX_RATIO_TERM)
+    return ratio.numerator, ratio.denominator
 
 
 def save_audio(path: str | os.PathLike, samples: np.ndarray, sample_rate: int = SAMPLE_RATE):
@@ -149,16 +181,28 @@ def pad_silence(
     return np.concatenate([before, np.asarray(audio, dtype=np.float32), after])
 
 
-def _read_file(file: Path | io.BytesIO, name: str, max_seconds: float) -> tuple[np.ndarray, int]:
-    """Decode an audio file, refusing non-audio, truncated and over-long files."""
+def _read_file(
+    file: Path | io.BytesIO, name: str, max_seconds: float, max_samples: int
+) -> tuple[np.ndarray, int]:
+    """Decode an audio file to mono, refusing non-audio, truncated, over-long and over-large
+    files."""
     try:
-        with sf.SoundFile(file) as sound:
+        with sf.SoundFile(file) as sound:  # opening reads the header only
             rate = _check_rate(sound.samplerate)
             declared_frames = sound.frames
             if declared_frames > max_seconds * rate:
                 raise AudioError(
                     f"{name} is {declared_frames / rate:.1f} s long; the limit is "
                     f"{max_seconds:g} s (raise max_seconds to accept it)"
+                )
+            if sound.channels < 1:
+                raise AudioError(f"{name} is corrupt: its header declares no audio channel")
+            decoded = declared_frames * sound.channels
+            if decoded > max_samples:
+                raise AudioError(
+                    f"{name} would decode to {decoded:,} samples ({sound.channels} channels at "
+                    f"{rate} Hz); the limit is {max_samples:,} (48 kHz stereo for "
+                    f"{max_seconds:g} s; raise max_samples to accept it)"
                 )
             samples = sound.read(dtype="float64", always_2d=True)
     except sf.LibsndfileError as exc:
@@ -171,7 +215,7 @@ def _read_file(file: Path | io.BytesIO, name: str, max_seconds: float) -> tuple[
         )
     if _is_wav(file) and _wav_data_is_short(file):
         raise AudioError(f"{name} is truncated: its data chunk is shorter than its header says")
-    return samples, rate
+    return samples.mean(axis=1), rate  # a file is always (frames, channels)
 
 
 def _is_wav(file: Path | io.BytesIO) -> bool:

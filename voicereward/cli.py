@@ -30,6 +30,25 @@ def friendly_errors(func):
     return wrapper
 
 
+class SeedType(click.ParamType):
+    """A seed: an integer in [0, 2**32), the range numpy, torch and the environment accept.
+    Checked while parsing, so a bad seed stops a command before it writes anything."""
+
+    name = "seed"
+
+    def convert(self, value, param, ctx) -> int:
+        try:
+            seed = int(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not an integer: give a seed from 0 to 4294967295", param, ctx)
+        if not 0 <= seed < 2**32:
+            self.fail(f"{value} is out of range: a seed is from 0 to 4294967295", param, ctx)
+        return seed
+
+
+SEED = SeedType()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="voicereward")
 def main() -> None:
@@ -134,7 +153,7 @@ def _split_list(value: str) -> list[str]:
 )
 @click.option("--rate", default=175, show_default=True, help="Speaking rate, words per minute.")
 @click.option("--pitch", default=50, show_default=True, help="Base pitch, 0-100.")
-@click.option("--seed", default=0, show_default=True, help="Seed of the added noise.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the added noise.")
 @click.option(
     "--dataset",
     "dataset_path",
@@ -174,6 +193,25 @@ def synth_command(
 
 
 # --- asr (voicereward.asr) ---------------------------------------------------------------
+
+_EXIT_CODES = (
+    "Exit status: 0 when every FILE was read (one without speech or feedback included); 1 "
+    "when some FILE is not usable audio (empty, corrupt, not audio); 2 when some FILE is "
+    "missing or not a file, or the options are wrong. The other files are printed either way."
+)
+
+
+def _not_a_file(path: str) -> bool:
+    """Say on stderr why ``path`` cannot be an input file; False when it can."""
+    from pathlib import Path
+
+    if Path(path).is_file():
+        return False
+    what = "is not a file" if Path(path).exists() else "not found"
+    click.echo(f"error: {path}: {what}", err=True)
+    return True
+
+
 _asr_option = click.option(
     "--asr",
     "--engine",
@@ -273,8 +311,8 @@ def _gate(min_confidence: str | None) -> dict:
     return {"min_confidence": value}
 
 
-@main.command("transcribe")
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@main.command("transcribe", epilog=_EXIT_CODES)
+@click.argument("files", nargs=-1, required=True, type=click.Path())
 @_asr_option
 @_model_options
 @_snap_option
@@ -294,16 +332,28 @@ def transcribe_command(
     import json
 
     from voicereward.asr import load_engine
+    from voicereward.audio import AudioError
 
     options = _asr_options(asr_engine, snap_vocabulary, model, lang, vocabulary)
     recogniser = load_engine(asr_engine, **options)
+    status = 0
     for file in files:
-        transcript = recogniser.transcribe(file)
+        if _not_a_file(file):
+            status = 2
+            continue
+        try:
+            transcript = recogniser.transcribe(file)
+        except AudioError as exc:
+            click.echo(f"error: {exc}", err=True)
+            status = max(status, 1)
+            continue
         if as_json:
             click.echo(json.dumps({"file": file, **dataclasses.asdict(transcript)}))
         else:
             shown = transcript.text or f"({transcript.reason})"
             click.echo(f"{file}\t{shown}")
+    if status:
+        sys.exit(status)
 
 
 # --- sentiment / reward / eval (voicereward.sentiment, .reward, .evaluation) -------------
@@ -331,7 +381,9 @@ def sentiment() -> None:
     help="Where to write the weights (.safetensors; metadata beside it as .json). Default: the "
     "package's voicereward/data/sentiment_student.safetensors (or sentiment_head.safetensors).",
 )
-@click.option("--seed", default=0, show_default=True, help="Seed of generation and fitting.")
+@click.option(
+    "--seed", type=SEED, default=0, show_default=True, help="Seed of generation and fitting."
+)
 @click.option(
     "--signals",
     default=None,
@@ -411,7 +463,9 @@ def sentiment_score_command(texts: tuple[str, ...], model: str | None, as_json: 
     help="Folder to write <state>/<state>_NNNN.png and contact_sheet.png into.",
 )
 @click.option("--per-class", default=20, show_default=True, help="Images to render per state.")
-@click.option("--seed", default=0, show_default=True, help="Seed that fixes the rendered images.")
+@click.option(
+    "--seed", type=SEED, default=0, show_default=True, help="Seed that fixes the rendered images."
+)
 @click.option(
     "--split",
     type=click.Choice(["train", "test"]),
@@ -462,7 +516,9 @@ def images_command(
     help="Optimizer of the Q-network (learning rate 0.001 for all, as in Table 3).",
 )
 @click.option("--episodes", default=20_000, show_default=True, help="Training episodes.")
-@click.option("--seed", default=0, show_default=True, help="Seed of network, env and trainer.")
+@click.option(
+    "--seed", type=SEED, default=0, show_default=True, help="Seed of network, env and trainer."
+)
 @click.option(
     "--trainer",
     type=click.Choice(["voice", "text", "oracle"]),
@@ -577,7 +633,7 @@ _sentiment_option = click.option(
 )
 
 
-@main.command("reward")
+@main.command("reward", epilog=_EXIT_CODES)
 @click.argument("files", nargs=-1, required=True, type=click.Path())
 @_asr_option
 @_model_options
@@ -611,8 +667,14 @@ def reward_command(
         asr_options=_asr_options(asr_engine, snap_vocabulary, model, lang, vocabulary),
         **_gate(min_confidence),
     )
+    status = 0
     for path in files:
+        if _not_a_file(path):
+            status = 2
+            continue
         result = feedback(path)
+        if result.reason is not None and result.reason.startswith("invalid audio"):
+            status = max(status, 1)  # still printed: the reason says what is wrong
         if as_json:
             record = {"path": path, "text": result.transcript, **result.to_dict()}
             click.echo(json.dumps(record))
@@ -620,6 +682,8 @@ def reward_command(
             value = "none" if result.reward is None else f"{result.reward:+.3f}"
             why = f"  ({result.reason})" if result.reason else ""
             click.echo(f"{path}\t{value}\t{result.transcript!r}{why}")
+    if status:
+        sys.exit(status)
 
 
 @main.command("eval")
@@ -681,6 +745,8 @@ def eval_command(
         snrs_db = [None if s == "clean" else float(s) for s in snrs]
     except ValueError as exc:
         raise click.BadParameter(f"--snr takes 'clean' or a number of dB ({exc})") from exc
+    # a bad manifest fails before the models take seconds to load
+    clips = evaluation.read_manifest(manifest) if manifest else None
     feedback = VoiceFeedback(
         asr_engine,
         sentiment_model,
@@ -688,9 +754,7 @@ def eval_command(
         **_gate(min_confidence),
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
-        if manifest:
-            clips = evaluation.read_manifest(manifest)
-        else:
+        if clips is None:
             click.echo("synthesizing the dataset...", err=True)
             voice_list = voices.split(",") if voices else None
             clips = evaluation.synthesize_dataset(scratch, voice_list, snrs_db)
@@ -743,7 +807,7 @@ def eval_command(
     default=None,
     help="Optimizer of the Q-network [new session: adam].",
 )
-@click.option("--seed", type=int, default=None, help="Seed of network, env and exploration [0].")
+@click.option("--seed", type=SEED, default=None, help="Seed of network, env and exploration [0].")
 @click.option(
     "--episodes", type=click.IntRange(min=1), default=None, help="Training episodes [20000]."
 )

@@ -59,12 +59,26 @@ def read_manifest(path: str | os.PathLike) -> list[Clip]:
     ``-1.0`` are accepted). Every problem is reported with its line number.
 
     Raises:
-        ManifestError: the CSV is missing, has a bad header, a bad label, an empty text, or
-            names an audio file that does not exist.
+        ManifestError: the CSV is missing, unreadable or not UTF-8, has a bad header, a bad
+            label, an empty text, or names an audio file that does not exist.
     """
     manifest = Path(path)
     if not manifest.is_file():
         raise ManifestError(f"manifest {manifest} not found; make one with `voicereward synth`")
+    try:
+        return _read_manifest_rows(manifest)
+    except UnicodeDecodeError as exc:
+        raise ManifestError(
+            f"manifest {manifest} is not UTF-8 text (byte {exc.object[exc.start]:#04x}: "
+            f"{exc.reason}); save it as a UTF-8 CSV"
+        ) from exc
+    except csv.Error as exc:
+        raise ManifestError(f"manifest {manifest} is not a readable CSV ({exc})") from exc
+    except OSError as exc:
+        raise ManifestError(f"cannot read manifest {manifest} ({exc.strerror})") from exc
+
+
+def _read_manifest_rows(manifest: Path) -> list[Clip]:
     with manifest.open(newline="", encoding="utf-8-sig") as handle:
         reader = csv.DictReader(handle)
         header = [name.strip() for name in reader.fieldnames or ()]

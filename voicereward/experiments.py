@@ -586,11 +586,18 @@ def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
 def _run_local(
     jobs: list[BatchJob], workers: int, on_records: Callable, on_episodes: Callable
 ) -> None:
-    """A process pool (spawned, so no thread state of the parent is forked)."""
+    """A process pool (spawned, so no thread state of the parent is forked) whose processes
+    end with this one, even when it is killed (:func:`voicereward.children.die_with_parent`)."""
     import multiprocessing
+    from multiprocessing.managers import SyncManager
+
+    from voicereward.children import die_with_parent
 
     context = multiprocessing.get_context("spawn")
-    with context.Manager() as manager, ProcessPoolExecutor(workers, mp_context=context) as pool:
+    orphan_guard = {"initializer": die_with_parent, "initargs": (os.getpid(),)}
+    manager = SyncManager(ctx=context)
+    manager.start(**orphan_guard)
+    with manager, ProcessPoolExecutor(workers, mp_context=context, **orphan_guard) as pool:
         progress = manager.Queue()
         pending = {pool.submit(train_batch, job, progress) for job in jobs}
         while pending:

@@ -8,9 +8,10 @@ numpy arrays so that it needs neither torch nor a download.
 
 from __future__ import annotations
 
+import importlib.util
 import threading
 from dataclasses import dataclass
-from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -73,15 +74,19 @@ def _session():
     global _session_instance
     with _session_lock:
         if _session_instance is None:
+            # find the model file without importing silero_vad: its import loads torch and
+            # calls torch.set_num_threads(1), changing the calling thread's torch threads
+            spec = importlib.util.find_spec("silero_vad")
             try:
                 import onnxruntime
-
-                model = resources.files("silero_vad") / "data" / "silero_vad.onnx"
-            except ImportError as exc:
+            except ImportError:
+                spec = None
+            if spec is None or not spec.submodule_search_locations:
                 raise UserError(
                     "voice-activity detection needs silero-vad and onnxruntime: "
                     "pip install silero-vad onnxruntime"
-                ) from exc
+                )
+            model = Path(spec.submodule_search_locations[0]) / "data" / "silero_vad.onnx"
             options = onnxruntime.SessionOptions()
             options.intra_op_num_threads = 1
             options.inter_op_num_threads = 1

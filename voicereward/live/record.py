@@ -6,6 +6,7 @@ Layout of a session folder::
     events.jsonl        append-only log, one JSON object per line, fsync'ed per event:
                         every feedback (transcript, score, reward, episode, step, audio file,
                         whether it was applied), every skip and timeout
+    events.jsonl.torn   last lines that a crash cut off, moved here when the folder reopens
     audio/NNNNNN.wav    each utterance as the pipeline heard it (16 kHz mono, 16-bit PCM)
     checkpoint.pt       training state: both networks, optimizer, counters, RNG states, the
                         step waiting for feedback, the chart history (``torch.save``; read
@@ -36,6 +37,7 @@ from voicereward.files import write_atomic
 
 CONFIG_FILE = "session.json"
 EVENTS_FILE = "events.jsonl"
+TORN_FILE = "events.jsonl.torn"
 CHECKPOINT_FILE = "checkpoint.pt"
 AUDIO_DIR = "audio"
 
@@ -52,10 +54,11 @@ class SessionRecord:
             raise UserError(f"session path {self.folder} is a file; give a folder")
         (self.folder / AUDIO_DIR).mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
-        self._next_audio = 1 + max(
-            (int(p.stem) for p in (self.folder / AUDIO_DIR).glob("*.wav") if p.stem.isdigit()),
-            default=0,
-        )
+        numbers = [int(p.stem) for p in (self.folder / AUDIO_DIR).glob("*.wav") if p.stem.isdigit()]
+        self._next_audio = 1 + max(numbers, default=0)
+        self.utterances = len(numbers)
+        """How many utterances the folder holds."""
+        self._repair_torn_line()
 
     # -- configuration ----------------------------------------------------------------------
 
@@ -85,6 +88,32 @@ class SessionRecord:
             os.fsync(file.fileno())
         return stamped
 
+    def _repair_torn_line(self) -> None:
+        """Cut off a last line that a crash left without its newline, keeping it in
+        ``events.jsonl.torn``: the next event would otherwise be glued onto it, and both
+        lost to readers. A complete event that lacks only the newline gets it back."""
+        path = self.folder / EVENTS_FILE
+        if not path.is_file():
+            return
+        with open(path, "rb+") as file:
+            data = file.read()
+            if not data or data.endswith(b"\n"):
+                return
+            start = data.rfind(b"\n") + 1
+            torn = data[start:]
+            try:
+                json.loads(torn)
+            except ValueError:  # JSONDecodeError, or bytes that are not even UTF-8
+                with open(self.folder / TORN_FILE, "ab") as kept:
+                    kept.write(torn + b"\n")
+                    kept.flush()
+                    os.fsync(kept.fileno())
+                file.truncate(start)
+            else:
+                file.write(b"\n")
+            file.flush()
+            os.fsync(file.fileno())
+
     def events(self) -> Iterator[dict[str, Any]]:
         """The logged events in order; a line cut off by a crash (the last one) is skipped."""
         path = self.folder / EVENTS_FILE
@@ -104,6 +133,7 @@ class SessionRecord:
         with self._lock:
             name = f"{AUDIO_DIR}/{self._next_audio:06d}.wav"
             self._next_audio += 1
+            self.utterances += 1
         path = self.folder / name
         save_audio(path, samples, sample_rate)
         with open(path, "rb+") as file:

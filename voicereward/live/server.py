@@ -38,7 +38,7 @@ from starlette.staticfiles import StaticFiles
 from voicereward import resources
 from voicereward.errors import UserError
 from voicereward.live.access import AccessMiddleware, AccessPolicy
-from voicereward.live.session import LiveSession
+from voicereward.live.session import LiveSession, NotAccepted
 
 log = logging.getLogger(__name__)
 
@@ -131,6 +131,8 @@ def create_app(
             result = await run_in_threadpool(session.give_feedback, step, body)
         except UploadTooLarge as exc:
             return _error(str(exc), 413)
+        except NotAccepted as exc:  # not the waiting step, or too many recordings
+            return _error(str(exc), 409)
         except UserError as exc:  # AudioError included: not audio, empty, too long
             return _error(f"not usable as feedback: {exc}", 400)
         return JSONResponse(result.to_dict())

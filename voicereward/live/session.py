@@ -85,6 +85,9 @@ class LiveOptions:
     :param hold_seconds: pressing push-to-talk (and processing the upload) stops the wait's
         clock for at most this long, so speech is not cut off by the timeout
     :param max_utterance_seconds: longer uploads are refused
+    :param max_utterances_per_step: uploads stored for one waiting step; later ones are
+        refused (the person can still skip)
+    :param max_utterances: uploads stored in the session folder in all; later ones are refused
     :param checkpoint_seconds: save the training state at least this often while running
     :param eval_seconds: evaluate the greedy policy at most this often while running fast
         (it is also evaluated whenever a step starts waiting, and at the end)
@@ -94,6 +97,8 @@ class LiveOptions:
     wait_seconds: float = 30.0
     hold_seconds: float = 20.0
     max_utterance_seconds: float = 10.0
+    max_utterances_per_step: int = 20
+    max_utterances: int = 5000
     checkpoint_seconds: float = 5.0
     eval_seconds: float = 5.0
     start_paused: bool = False
@@ -194,6 +199,10 @@ class Counters:
     last: dict[str, Any] | None = None
 
 
+class NotAccepted(UserError):
+    """An upload the session does not take: its step is not waiting, or a cap is reached."""
+
+
 @dataclass(frozen=True)
 class FeedbackResult:
     """What became of one uploaded utterance."""
@@ -237,8 +246,6 @@ class LiveSession:
         self.options = options or LiveOptions()
         stored = self.record.load_config()
         self.config = resolve_config(stored, overrides or {})
-        if stored is None:
-            self.record.save_config({"version": CONFIG_VERSION, "dqn": asdict(self.config)})
         self.budget = self.config.voice_feedbacks
 
         config = self.config
@@ -266,8 +273,11 @@ class LiveSession:
         self._resolution: dict[str, Any] | None = None
         self._wait_left = math.inf
         self._hold_until = 0.0
+        self._heard_for_step = 0  # utterances stored for the waiting step
         self._last_feedback: dict[str, Any] | None = None
         self._thread: threading.Thread | None = None
+        if stored is None:  # only once the settings proved usable: a folder must reopen
+            self.record.save_config({"version": CONFIG_VERSION, "dqn": asdict(self.config)})
 
     # -- control (any thread) ---------------------------------------------------------------
 
@@ -307,13 +317,15 @@ class LiveSession:
             return True
 
     def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
-        """Hear an uploaded utterance about ``step`` and apply it if that step is waiting.
+        """Hear an uploaded utterance about the waiting ``step`` and apply it.
 
-        The audio is validated (:class:`voicereward.audio.AudioError` for anything that is not
-        usable audio or is too long), stored in the session folder, and turned into feedback
-        by the listener. The event is logged before the trainer can use it.
+        Refused unstored (:class:`NotAccepted`) when ``step`` is not waiting or a cap on
+        stored utterances is reached. The audio is validated
+        (:class:`voicereward.audio.AudioError` for anything that is not usable audio, too long
+        or too large to decode), stored in the session folder, and turned into feedback by the
+        listener. The event is logged before the trainer can use it.
         """
-        self.hold(step)
+        self._admit(step)
         try:
             samples = load_audio(audio, max_seconds=self.options.max_utterance_seconds)
         except AudioError as exc:
@@ -326,7 +338,10 @@ class LiveSession:
                 f"the upload is not audio ({reason.rstrip('.')}): record with the button, "
                 "or send a WAV, FLAC or OGG file"
             ) from exc
-        audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+        with self._lock:
+            self._admit(step)  # it may have stopped waiting while the audio was decoded
+            self._heard_for_step += 1
+            audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
         feedback = self.listener(samples, SAMPLE_RATE)
         with self._lock:
             waiting = self._waiting is not None and self._waiting.step == step
@@ -361,6 +376,23 @@ class LiveSession:
             result = FeedbackResult(step, applied, feedback, audio_name, message)
             self._last_feedback = result.to_dict()
         return result
+
+    def _admit(self, step: int) -> None:
+        """Refuse an upload for ``step`` unless it waits and the caps leave room; hold it."""
+        with self._lock:
+            if self._waiting is None or self._waiting.step != step:
+                raise NotAccepted(f"step {step} is not waiting for feedback; nothing was stored")
+            if self._heard_for_step >= self.options.max_utterances_per_step:
+                raise NotAccepted(
+                    f"step {step} already has {self._heard_for_step} recordings, the most one "
+                    "step keeps: skip it"
+                )
+            if self.record.utterances >= self.options.max_utterances:
+                raise NotAccepted(
+                    f"this session folder holds {self.record.utterances} recordings, the most "
+                    "it keeps: go on with skip, or start a new --session folder"
+                )
+            self._hold_until = time.monotonic() + self.options.hold_seconds
 
     def snapshot(self, max_points: int = 300) -> dict[str, Any]:
         """Everything the page shows, JSON-ready."""
@@ -522,6 +554,7 @@ class LiveSession:
         self._evaluate()
         with self._lock:
             self._waiting, self._resolution = transition, None
+            self._heard_for_step = 0
             self._wait_left = self.options.wait_seconds or math.inf
             self._hold_until = 0.0
             last = time.monotonic()
