@@ -73,6 +73,6 @@ def test_transcribe_reports_bad_audio_without_a_traceback(tmp_path):
     bogus = tmp_path / "bogus.wav"
     bogus.write_text("not audio")
     result = CliRunner().invoke(main, ["transcribe", str(bogus), "--engine", "pocketsphinx"])
-    assert result.exit_code == 2
+    assert result.exit_code == 1  # not usable audio (2 is for a missing file)
     assert "not a readable audio file" in result.output
     assert "Traceback" not in result.output
