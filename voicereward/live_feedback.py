@@ -115,16 +115,20 @@ class LiveFeedback:
     # -- serving the page -------------------------------------------------------------------
 
     def serve(self, host: str = "127.0.0.1", port: int = 8000) -> str:
-        """Serve the page in a background thread; returns its address. :meth:`close` stops it."""
+        """Serve the page in a background thread; returns its address (with the token off
+        loopback, see :mod:`voicereward.live.access`). :meth:`close` stops it."""
         import uvicorn
 
+        from voicereward.live.access import AccessPolicy
         from voicereward.live.server import create_app
 
-        config = uvicorn.Config(create_app(self), host=host, port=port, log_level="warning")
+        access = AccessPolicy.for_host(host)
+        app = create_app(self, access=access)
+        config = uvicorn.Config(app, host=host, port=port, log_level="warning")
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, name="live-page", daemon=True)
         self._thread.start()
-        return f"http://{host}:{port}/"
+        return access.url(host, port)
 
     def close(self) -> None:
         """Stop the page's server (if serving) and release a waiting step without feedback."""
