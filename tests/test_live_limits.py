@@ -89,6 +89,7 @@ def test_an_over_cap_upload_without_a_content_length_is_cut_off_at_the_cap(defau
 
 def test_an_upload_at_the_default_cap_passes_the_size_check(default_app):
     answer = post_feedback(default_app, DEFAULT_CAP)
-    # read in full and handed to the decoder, which refuses the zeros as not audio
+    # read in full and handed to the session, which refuses it (nothing waits: the session is
+    # not started) rather than the size check
     assert answer["read_when_answered"] == DEFAULT_CAP
-    assert answer["status"] == 400 and b"not audio" in answer["body"]
+    assert answer["status"] == 409 and b"not waiting" in answer["body"]
