@@ -225,9 +225,9 @@ def plot_sweep(cells: Sequence[SweepCell], path: Path) -> Path:
     axes = [axes] if len(splits) <= 1 else list(axes)
     titles = {"test": "judged on held-out images", "train": "judged on the training images"}
     for ax, split in zip(axes, splits, strict=False):
-        for optimizer in dict.fromkeys(c.optimizer for c in cells):
+        for index, optimizer in enumerate(dict.fromkeys(c.optimizer for c in cells)):
             line = [c for c in cells if c.eval_split == split and c.optimizer == optimizer]
-            x = [c.nuisance for c in line]
+            x = [c.nuisance + 0.006 * (index - 1.5) for c in line]  # dodged: lines may coincide
             y = [c.rate for c in line]
             errors = [[c.rate - c.ci95[0] for c in line], [c.ci95[1] - c.rate for c in line]]
             colour = _COLOURS.get(optimizer, "tab:gray")
@@ -235,7 +235,7 @@ def plot_sweep(cells: Sequence[SweepCell], path: Path) -> Path:
             if optimizer in PAPER_BASELINE:
                 ax.axhline(PAPER_BASELINE[optimizer], color=colour, linestyle="--", alpha=0.5)
         ax.set_title(f"baseline DQN, {titles.get(split, split)}")
-        ax.set_xlabel("image nuisance")
+        ax.set_xlabel("image nuisance (points dodged sideways per optimizer)")
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("optimal-policy convergence rate (95% Wilson)")
