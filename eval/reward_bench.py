@@ -6,7 +6,8 @@ offline. It measures the default :class:`voicereward.reward.VoiceFeedback` (the 
 
 - load time of the models;
 - per-utterance wall-clock latency of one call (p50/p95) and its process CPU time, which is
-  less distorted when other jobs share the cores;
+  less distorted when other jobs share the cores; the calibrated confidence gate's extra work
+  (n-best sentiment, phoneme distance, SNR) is inside it;
 - throughput in utterances per second through :meth:`VoiceFeedback.batch` at several sizes;
 - peak resident memory of the process (``ru_maxrss``).
 
@@ -65,13 +66,15 @@ def main() -> None:
     feedback(clips[0], SAMPLE_RATE)  # warm-up: first-call allocations are not steady state
     load_seconds = time.perf_counter() - start
 
-    latencies, cpu_times, right = [], [], 0
+    latencies, cpu_times, right, wrong, abstained = [], [], 0, 0, 0
     for phrase, clip in zip(phrases, clips, strict=True):
         wall, cpu = time.perf_counter(), time.process_time()
         result = feedback(clip, SAMPLE_RATE)
         latencies.append(time.perf_counter() - wall)
         cpu_times.append(time.process_time() - cpu)
         right += result.reward is not None and result.reward * phrase.label > 0
+        wrong += result.reward is not None and result.reward * phrase.label < 0
+        abstained += result.reward is None
 
     throughput = {}
     for size in (int(s) for s in args.batch_sizes.split(",")):
@@ -91,6 +94,9 @@ def main() -> None:
         "latency_p95_s": percentile(latencies, 95),
         "cpu_p50_s": percentile(cpu_times, 50),
         "sign_accuracy": right / len(clips),
+        "wrong_sign_rate": wrong / len(clips),
+        "abstain_rate": abstained / len(clips),
+        "min_confidence": feedback.min_confidence,
         "throughput_per_s": throughput,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "load_average": os.getloadavg()[0],
@@ -108,7 +114,11 @@ def main() -> None:
     )
     for size, rate in throughput.items():
         print(f"  batch {size:>2}: {rate:5.2f} utterances/s")
-    print(f"  end-to-end sign accuracy {figures['sign_accuracy']:.3f}")
+    print(
+        f"  end-to-end sign accuracy {figures['sign_accuracy']:.3f}, wrong sign "
+        f"{figures['wrong_sign_rate']:.3f}, abstained {figures['abstain_rate']:.3f} "
+        f"(min_confidence {feedback.min_confidence})"
+    )
     print(
         f"  peak RSS {figures['peak_rss_mb']:.0f} MB   load average "
         f"{figures['load_average']:.1f} on {figures['cpus']} cores"

@@ -80,3 +80,64 @@ def test_summarize_counts_each_rate_over_the_right_clips(tmp_path):
     assert result["by_condition"]["snr10"]["none_rate"] == pytest.approx(0.5)
     assert result["by_voice_condition"]["v1/clean"]["end_to_end_sign_rate"] == 1.0
     assert len(result["mistakes"]) == 3
+
+
+def gated(score: float | None, confidence: float | None, threshold: float = 0.5) -> Feedback:
+    """A clip's feedback under a confidence gate at ``threshold``."""
+    if score is None:
+        return Feedback("", None, None, None, "no speech detected", "a", "s", 0.1, 0.0, 0.1)
+    withheld = confidence is not None and confidence < threshold
+    reason = f"confidence {confidence:.2f} below {threshold:.2f}" if withheld else None
+    reward = None if withheld else score
+    return Feedback("t", score, reward, confidence, reason, "a", "s", 0.1, 0.01, 0.11)
+
+
+def test_harm_rates_count_wrong_signs_and_abstentions_over_all_clips(tmp_path):
+    clips = [
+        Clip(tmp_path / str(i), "x", label, "v", "clean")
+        for i, label in enumerate([1, 1, -1, -1, 1])
+    ]
+    feedbacks = [
+        gated(0.8, 0.9),
+        gated(-0.3, 0.4),
+        gated(0.5, 0.7),
+        gated(None, None),
+        gated(0.6, None),
+    ]
+    result = evaluation.summarize(clips, feedbacks, {"x": 0.5})
+    assert result["correct_sign_rate"] == pytest.approx(2 / 5)  # clips 0 and 4
+    assert result["wrong_sign_rate"] == pytest.approx(1 / 5)  # clip 2 answered wrongly
+    assert result["abstain_rate"] == result["none_rate"] == pytest.approx(2 / 5)
+    assert result["coverage"] == pytest.approx(3 / 5)
+    assert result["wrong_when_answered"] == pytest.approx(1 / 3)
+    assert result["by_voice"]["v"]["wrong_sign_rate"] == pytest.approx(1 / 5)
+    assert result["asr_sentence_rate_clean"] == result["asr_sentence_rate"]
+
+
+def test_risk_coverage_moves_the_threshold_over_every_heard_clip(tmp_path):
+    labels = [1, 1, -1, -1, 1]
+    feedbacks = [
+        gated(0.8, 0.9),
+        gated(-0.3, 0.4),
+        gated(0.5, 0.7),
+        gated(None, None),
+        gated(0.6, None),
+    ]
+    curve = {round(p["threshold"], 2): p for p in evaluation.risk_coverage(feedbacks, labels)}
+    # at 0 every heard clip answers, the withheld one (confidence 0.4, wrong sign) included
+    assert curve[0.0] == {"threshold": 0.0, "coverage": 4 / 5, "wrong_sign_rate": 2 / 5}
+    assert curve[0.5]["coverage"] == pytest.approx(3 / 5)
+    assert curve[0.8] == {"threshold": 0.8, "coverage": 2 / 5, "wrong_sign_rate": 0.0}
+    coverages = [p["coverage"] for p in curve.values()]
+    assert coverages == sorted(coverages, reverse=True)
+
+
+def test_eval_plots(tmp_path):
+    clips = [
+        Clip(tmp_path / "1", "x", 1, "v", "clean"),
+        Clip(tmp_path / "2", "x", -1, "v", "snr10"),
+    ]
+    result = evaluation.summarize(clips, [gated(0.8, 0.9), gated(0.4, 0.3)], {"x": 0.5})
+    written = evaluation.write_plots(result, tmp_path / "plots")
+    assert {p.name for p in written} == {"risk_coverage.png", "reliability.png"}
+    assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)

@@ -90,6 +90,11 @@ def test_eval_on_a_manifest_prints_the_figures(synthesized):
     assert list(figures["by_condition"]) == ["clean"] and only["n"] == 2
     for key in ("asr_sentence_rate", "sentiment_rate", "end_to_end_sign_rate", "none_rate"):
         assert only[key] == figures[key], key
+    per_voice = figures["by_voice_condition"]["en-us/clean"]
+    for key in ("wrong_sign_rate", "abstain_rate", "correct_sign_rate"):
+        assert key in figures and key in per_voice and key in figures["by_voice"]["en-us"]
+    assert figures["abstain_rate"] == figures["none_rate"] and figures["risk_coverage"]
+    assert figures["asr_sentence_rate_clean"] is not None
 
 
 def test_reward_reaches_every_engine_model_and_the_gate(synthesized, tmp_path):

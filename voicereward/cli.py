@@ -697,8 +697,8 @@ def reward_command(
 @click.option(
     "--voices",
     default=None,
-    help="Comma-separated espeak-ng voices for the synthesized set (default: en-us,en-gb,"
-    "en-us+f3).",
+    help="Comma-separated voices for the synthesized set: espeak-ng names and/or hibari:heart, "
+    "piper:joe (default: en-us,en-gb,en-us+f3 and the installed neural voices).",
 )
 @click.option(
     "--snr",
@@ -716,6 +716,13 @@ def reward_command(
 @click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 @click.option("--mistakes", is_flag=True, help="Also list every clip the pipeline got wrong.")
+@click.option(
+    "--plots",
+    "plots_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write risk_coverage.png and reliability.png into this folder.",
+)
 @friendly_errors
 def eval_command(
     manifest: str | None,
@@ -731,8 +738,9 @@ def eval_command(
     runs: int,
     as_json: bool,
     mistakes: bool,
+    plots_dir: str | None,
 ) -> None:
-    """Measure ASR, sentiment and end-to-end recognition rates (paper: 86% / 96%)."""
+    """Measure recognition rates (paper: 86% / 96%) and harm: wrong-sign and abstention rates."""
     import json
     import tempfile
 
@@ -762,6 +770,9 @@ def eval_command(
             result = evaluation.evaluate(feedback, clips, runs=runs, progress=bar.update)
     if not mistakes:
         result.pop("mistakes")
+    if plots_dir:
+        for path in evaluation.write_plots(result, plots_dir):
+            click.echo(f"wrote {path}", err=True)
     if as_json:
         click.echo(json.dumps(result, indent=1))
     else:
@@ -771,6 +782,57 @@ def eval_command(
                 f"  {m['voice']}/{m['condition']}: {m['text']!r} -> "
                 f"{m['transcript']!r} reward={m['reward']} {m['reason'] or ''}"
             )
+
+
+@main.command("calibrate")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Where to write the calibrator JSON (default: the package's "
+    "voicereward/data/calibrator.json).",
+)
+@click.option(
+    "--results",
+    "results_dir",
+    type=click.Path(file_okay=False),
+    default="eval/results/calibration",
+    show_default=True,
+    help="Folder for report.json, reliability.png and risk_coverage.png.",
+)
+@_sentiment_option
+@click.option("--no-cache", is_flag=True, help="Transcribe every clip again.")
+@friendly_errors
+def calibrate_command(
+    out: str | None, results_dir: str, sentiment_model: str | None, no_cache: bool
+) -> None:
+    """Fit the calibrated confidence and choose the default min_confidence (minutes).
+
+    Fit voices, validation voices (the threshold) and test voices (reported) are disjoint;
+    see voicereward.calibration_fit.
+    """
+    from voicereward import calibration_fit
+
+    meta = calibration_fit.fit(
+        out,
+        results_dir=results_dir,
+        sentiment=sentiment_model,
+        use_cache=not no_cache,
+        progress=lambda line: click.echo(line, err=True),
+    )
+    for split, conditions in meta["by_condition"].items():
+        for condition, figures in conditions.items():
+            gated = figures["gated"]
+            target = figures.get("target")
+            verdict = (
+                "" if target is None else ("  target met" if target["met"] else "  target missed")
+            )
+            click.echo(
+                f"{split:<12} {condition:<7} coverage {gated['coverage']:6.1%}  wrong sign "
+                f"{gated['wrong_sign_rate']:5.1%} (always answering: "
+                f"{figures['always_answer']['wrong_sign_rate']:5.1%}){verdict}"
+            )
+    click.echo(f"ECE: {', '.join(f'{k} {v:.3f}' for k, v in meta['ece'].items() if v is not None)}")
 
 
 # --- live (voicereward.live) -------------------------------------------------------------

@@ -11,11 +11,19 @@ synthesized voices, or a user's recordings listed in a manifest):
 - ``sentiment_asr_rate``: the same on the *transcripts*, over clips with a transcript;
 - ``end_to_end_sign_rate``: the sign of :class:`voicereward.reward.VoiceFeedback`'s reward
   matches the label, over all clips (no feedback counts as a miss);
-- ``none_rate``: how often there was no feedback.
+- what matters to an RL learner, over all clips: ``correct_sign_rate`` (the same as
+  ``end_to_end_sign_rate``), ``wrong_sign_rate`` (a reward of the wrong sign: the harmful
+  failure), ``abstain_rate`` (no feedback, which only costs the trainer a repeat; ``none_rate``
+  is the old name), ``coverage`` (1 - abstain) and ``wrong_when_answered``;
+- ``risk_coverage``: the wrong-sign rate and coverage as the confidence threshold moves
+  (``min_confidence`` from 0 to 1), from each clip's calibrated confidence;
+- ``asr_sentence_rate_clean``: the ASR rate on clean clips only, the figure to set beside
+  the paper's 86% (which was measured on clean speech).
 
-Every figure is also given per voice and condition (``by_condition``). The pipeline is
-deterministic (greedy/beam decoding at temperature 0, fixed sentiment weights), so one run is
-the measurement; ``runs > 1`` repeats it and reports the spread, for backends that sample.
+Every figure is also given per condition, per voice and per voice and condition
+(``by_condition``, ``by_voice``, ``by_voice_condition``). The pipeline is deterministic
+(greedy/beam decoding at temperature 0, fixed sentiment weights), so one run is the
+measurement; ``runs > 1`` repeats it and reports the spread, for backends that sample.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from voicereward.calibration import expected_calibration_error, reliability_bins
 from voicereward.corpora import normalize
 from voicereward.errors import UserError
 
@@ -125,15 +134,24 @@ def synthesize_dataset(
     snrs_db: Sequence[float | None] = DEFAULT_SNRS_DB,
     seed: int = 0,
 ) -> list[Clip]:
-    """Speak the 100 dataset phrases with synthesized voices and return the clips."""
+    """Speak the 100 dataset phrases with synthesized voices (default: :func:`default_voices`)
+    and return the clips."""
     from voicereward import tts
     from voicereward.corpora import load_dataset
 
     phrases = [tts.SpokenPhrase(p.text, p.label) for p in load_dataset()]
     manifest = tts.write_synthesized_set(
-        phrases, out_dir, voices=voices or tts.DEFAULT_VOICES, snrs_db=snrs_db, seed=seed
+        phrases, out_dir, voices=voices or default_voices(), snrs_db=snrs_db, seed=seed
     )
     return read_manifest(manifest)
+
+
+def default_voices() -> tuple[str, ...]:
+    """The voices of the default synthesized set: the espeak-ng defaults and every
+    installed neural voice (:func:`voicereward.tts.neural_voices`)."""
+    from voicereward import tts
+
+    return (*tts.DEFAULT_VOICES, *tts.neural_voices())
 
 
 def _rate(hits: Iterable[bool]) -> float | None:
@@ -143,6 +161,71 @@ def _rate(hits: Iterable[bool]) -> float | None:
 
 def _sign_matches(value: float | None, label: int) -> bool:
     return value is not None and value * label > 0
+
+
+def _sign_wrong(value: float | None, label: int) -> bool:
+    return value is not None and value * label < 0
+
+
+THRESHOLDS = tuple(round(0.01 * i, 2) for i in range(101))
+"""The confidence thresholds of a risk-coverage curve."""
+
+
+def _candidate(feedback: Any) -> bool:
+    """Whether the clip would give feedback with no confidence gate (it was heard, and was
+    withheld, if at all, only for low confidence)."""
+    if feedback.score is None:
+        return False
+    return feedback.reward is not None or (feedback.reason or "").startswith("confidence")
+
+
+def risk_coverage(
+    feedbacks: Sequence[Any], labels: Sequence[int], thresholds: Sequence[float] = THRESHOLDS
+) -> list[dict[str, float]]:
+    """Coverage and wrong-sign rate (both over all clips) at each confidence threshold.
+
+    A clip answers at threshold ``t`` when it was heard and its confidence is at least ``t``
+    (a clip without a confidence always answers); its sign is that of its score.
+    """
+    n = max(len(feedbacks), 1)
+    points = []
+    for t in thresholds:
+        answered = [
+            (f, label)
+            for f, label in zip(feedbacks, labels, strict=True)
+            if _candidate(f) and (f.confidence is None or f.confidence >= t)
+        ]
+        wrong = sum(_sign_wrong(f.score, label) for f, label in answered)
+        points.append({"threshold": t, "coverage": len(answered) / n, "wrong_sign_rate": wrong / n})
+    return points
+
+
+def harm_rates(feedbacks: Sequence[Any], labels: Sequence[int]) -> dict[str, float | None]:
+    """Correct-sign, wrong-sign and abstention rates over all clips, and the coverage."""
+    n = len(feedbacks)
+    if n == 0:
+        return dict.fromkeys(
+            (
+                "correct_sign_rate",
+                "wrong_sign_rate",
+                "abstain_rate",
+                "none_rate",
+                "coverage",
+                "wrong_when_answered",
+            )
+        )
+    pairs = list(zip(feedbacks, labels, strict=True))
+    answered = [(f, label) for f, label in pairs if f.reward is not None]
+    wrong = sum(_sign_wrong(f.reward, label) for f, label in answered)
+    abstain = (n - len(answered)) / n
+    return {
+        "correct_sign_rate": sum(_sign_matches(f.reward, label) for f, label in pairs) / n,
+        "wrong_sign_rate": wrong / n,
+        "abstain_rate": abstain,
+        "none_rate": abstain,  # the old name, kept
+        "coverage": len(answered) / n,
+        "wrong_when_answered": wrong / len(answered) if answered else None,
+    }
 
 
 def summarize(
@@ -166,7 +249,7 @@ def summarize(
             "end_to_end_sign_rate": _rate(
                 _sign_matches(feedbacks[i].reward, clips[i].label) for i in indices
             ),
-            "none_rate": _rate(feedbacks[i].reward is None for i in indices),
+            **harm_rates([feedbacks[i] for i in indices], [clips[i].label for i in indices]),
         }
 
     groups: dict[str, list[int]] = defaultdict(list)
@@ -175,8 +258,30 @@ def summarize(
     per_condition: dict[str, list[int]] = defaultdict(list)
     for i, clip in enumerate(clips):
         per_condition[clip.condition].append(i)
+    per_voice: dict[str, list[int]] = defaultdict(list)
+    for i, clip in enumerate(clips):
+        per_voice[clip.voice].append(i)
     result = figures(list(range(len(clips))))
+    clean = per_condition.get("clean", [])
+    result["asr_sentence_rate_clean"] = figures(clean)["asr_sentence_rate"] if clean else None
+    result["risk_coverage"] = risk_coverage(feedbacks, [c.label for c in clips])
+    scored = [
+        (f.confidence, _sign_matches(f.score, c.label))
+        for f, c in zip(feedbacks, clips, strict=True)
+        if f.confidence is not None and f.score is not None
+    ]
+    result["ece"] = (
+        expected_calibration_error([p for p, _ in scored], [y for _, y in scored])
+        if scored
+        else None
+    )
+    result["reliability"] = reliability_bins([p for p, _ in scored], [y for _, y in scored])
+    result["risk_coverage_by_condition"] = {
+        key: risk_coverage([feedbacks[i] for i in idx], [clips[i].label for i in idx])
+        for key, idx in sorted(per_condition.items())
+    }
     result["by_condition"] = {key: figures(idx) for key, idx in sorted(per_condition.items())}
+    result["by_voice"] = {key: figures(idx) for key, idx in sorted(per_voice.items())}
     result["by_voice_condition"] = {key: figures(idx) for key, idx in sorted(groups.items())}
     mistakes = [
         {
@@ -234,13 +339,18 @@ def evaluate(
             "sentiment_rate",
             "sentiment_asr_rate",
             "end_to_end_sign_rate",
+            "correct_sign_rate",
+            "wrong_sign_rate",
+            "abstain_rate",
             "none_rate",
+            "asr_sentence_rate_clean",
         ):
             values = [r[key] for r in per_run]
             result[f"{key}_runs"] = values
             known = [v for v in values if v is not None]
             result[key] = sum(known) / len(known) if known else None
     result["runs"] = runs
+    result["min_confidence"] = feedback.min_confidence
     result["asr_engine"] = feedback.asr.name
     result["sentiment_model"] = feedback.sentiment.name
     result["paper"] = PAPER
@@ -254,29 +364,130 @@ def format_report(result: dict[str, Any]) -> str:
         return "   -  " if value is None else f"{100 * value:5.1f}%"
 
     rows = [
-        ("ASR sentence rate", "asr_sentence_rate"),
-        ("sentiment (reference)", "sentiment_rate"),
-        ("sentiment (ASR text)", "sentiment_asr_rate"),
-        ("end-to-end sign", "end_to_end_sign_rate"),
-        ("no feedback", "none_rate"),
+        ("ASR sentence rate, clean", "asr_sentence_rate_clean", "asr_sentence_rate"),
+        ("ASR, all conditions", "asr_sentence_rate", None),
+        ("sentiment (reference)", "sentiment_rate", "sentiment_rate"),
+        ("sentiment (ASR text)", "sentiment_asr_rate", None),
+        ("correct sign", "correct_sign_rate", None),
+        ("wrong sign", "wrong_sign_rate", None),
+        ("abstained", "abstain_rate", None),
     ]
+    gate = result.get("min_confidence")
     lines = [
         f"ASR: {result['asr_engine']}   sentiment: {result['sentiment_model']}   "
-        f"clips: {result['n']}   runs: {result['runs']}",
+        f"clips: {result['n']}   runs: {result['runs']}   min_confidence: "
+        + ("none" if gate is None else f"{gate:.2f}"),
         "",
-        f"{'':<24}{'ours':>8}{'paper':>8}",
+        f"{'':<28}{'ours':>8}{'paper':>8}",
     ]
-    for title, key in rows:
-        paper = pct(PAPER[key]) if key in PAPER else ""
-        lines.append(f"{title:<24}{pct(result[key]):>8}{paper:>8}")
+    for title, key, paper_key in rows:
+        paper = pct(PAPER[paper_key]) if paper_key in PAPER else ""
+        lines.append(f"{title:<28}{pct(result[key]):>8}{paper:>8}")
     lines += [
         "",
-        f"{'voice/condition':<28}{'n':>5}{'ASR':>8}{'sent.':>8}{'e2e':>8}{'none':>8}",
+        f"{'voice/condition':<30}{'n':>5}{'ASR':>8}{'right':>8}{'wrong':>8}{'abstain':>8}",
     ]
-    for key, fig in result["by_voice_condition"].items():
+    groups = {**result["by_condition"], **result.get("by_voice", {})}
+    groups.update(result["by_voice_condition"])
+    for key, fig in groups.items():
         lines.append(
-            f"{key:<28}{fig['n']:>5}{pct(fig['asr_sentence_rate']):>8}"
-            f"{pct(fig['sentiment_asr_rate']):>8}{pct(fig['end_to_end_sign_rate']):>8}"
-            f"{pct(fig['none_rate']):>8}"
+            f"{key:<30}{fig['n']:>5}{pct(fig['asr_sentence_rate']):>8}"
+            f"{pct(fig['correct_sign_rate']):>8}{pct(fig['wrong_sign_rate']):>8}"
+            f"{pct(fig['abstain_rate']):>8}"
         )
     return "\n".join(lines)
+
+
+def write_plots(result: dict[str, Any], folder: str | os.PathLike) -> list[Path]:
+    """``risk_coverage.png`` (per condition) and, when clips had a calibrated confidence,
+    ``reliability.png`` of an :func:`evaluate` result."""
+    folder = Path(folder)
+    written = [
+        plot_risk_coverage(result["risk_coverage_by_condition"], folder / "risk_coverage.png")
+    ]
+    if result.get("reliability"):
+        ece = result["ece"]
+        written.append(
+            plot_reliability(
+                {"all clips": result["reliability"]},
+                folder / "reliability.png",
+                f"reliability of the calibrated confidence (ECE {ece:.3f})",
+            )
+        )
+    return written
+
+
+def plot_risk_coverage(
+    curves: dict[str, list[dict[str, float]]],
+    path: str | os.PathLike,
+    marks: dict[str, tuple[float, float]] | None = None,
+    title: str = "wrong-sign rate vs coverage as min_confidence moves",
+) -> Path:
+    """Write a risk-coverage PNG: one curve per group, optional target boxes ``marks``
+    (group -> (max wrong-sign rate, min coverage))."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6, 4.2))
+    for name, points in curves.items():
+        axes.plot(
+            [p["coverage"] for p in points],
+            [100 * p["wrong_sign_rate"] for p in points],
+            marker=".",
+            markersize=3,
+            label=name,
+        )
+    for name, (max_wrong, min_coverage) in (marks or {}).items():
+        axes.plot([min_coverage, 1.0], [100 * max_wrong] * 2, "k:", linewidth=1)
+        axes.plot([min_coverage] * 2, [0, 100 * max_wrong], "k:", linewidth=1)
+        axes.annotate(f"target {name}", (min_coverage, 100 * max_wrong), fontsize=7)
+    axes.set_xlabel("coverage (share of clips given feedback)")
+    axes.set_ylabel("wrong-sign rate (% of all clips)")
+    axes.set_xlim(0, 1.02)
+    axes.set_ylim(bottom=0)
+    axes.set_title(title, fontsize=9)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=7)
+    figure.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=120)
+    plt.close(figure)
+    return out
+
+
+def plot_reliability(
+    groups: dict[str, list[dict[str, float]]], path: str | os.PathLike, title: str
+) -> Path:
+    """Write a reliability diagram PNG from :func:`voicereward.calibration.reliability_bins`
+    rows per group (accuracy against mean confidence; the diagonal is perfect calibration)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(5, 5))
+    axes.plot([0, 1], [0, 1], "k:", linewidth=1, label="perfectly calibrated")
+    for name, rows in groups.items():
+        axes.plot(
+            [r["confidence"] for r in rows],
+            [r["accuracy"] for r in rows],
+            marker="o",
+            markersize=3,
+            label=name,
+        )
+    axes.set_xlabel("calibrated confidence (mean per bin)")
+    axes.set_ylabel("share of clips whose sign was right")
+    axes.set_xlim(0, 1)
+    axes.set_ylim(0, 1.02)
+    axes.set_title(title, fontsize=9)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=7)
+    figure.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=120)
+    plt.close(figure)
+    return out

@@ -15,7 +15,9 @@ The same schedules select *steps* for :class:`voicereward.wrappers.VoiceFeedback
 **Who: trainers.** A trainer is a callable ``trainer(good) -> float | None``: a human who says
 a *positive* dataset phrase when the outcome was good (in the table task: the table is
 balanced) and a *negative* one otherwise; what "good" means for another task is the caller's
-"was this step good?" function. ``None`` means the feedback was not understood: the agent then
+"was this step good?" function. ``None`` means the feedback was not understood, or the
+pipeline was unsure of its sign (the calibrated confidence gate of
+:class:`voicereward.reward.VoiceFeedback`, the same gate the live page uses): the agent then
 learns from the environment's reward alone, as in the paper. :meth:`feedback` gives the same
 draw as a full :class:`voicereward.reward.Feedback` record (the phrase heard, its score).
 Three kinds, each labelled by what it really is (and :class:`SignFlipTrainer`, which turns

@@ -4,7 +4,10 @@ This is the paper's "voice feedback recognition and conversion module" (section 
 trainer's speech is transcribed, the transcript's sentiment in [-1, 1] becomes the feedback
 f_t, and the RL loop adds it to the environment reward (``r_t <- r_t + f_t``). "If ASR could
 not correctly recognize speech signal, this module takes feedback as 'none'": here that is
-``None``, with the reason recorded.
+``None``, with the reason recorded. It also abstains when it is unsure: the calibrated
+confidence (:mod:`voicereward.calibration`, the estimated probability that the feedback's sign
+is right) must reach ``min_confidence``, because for an RL learner a wrong-sign reward is the
+harmful failure while no feedback only costs the trainer a repeat.
 
 Two ways in:
 
@@ -29,6 +32,8 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 from voicereward.audio import SAMPLE_RATE, AudioError, load_audio
+from voicereward.calibration import Calibrator, default_calibrator, measure_signals
+from voicereward.errors import UserError
 
 log = logging.getLogger(__name__)
 
@@ -58,11 +63,17 @@ class Feedback:
         score: the transcript's sentiment in [-1, 1]; ``None`` when there was no transcript.
         reward: the feedback value for the RL loop (``scale * score``), or ``None`` for
             "no feedback" (then ``reason`` says why).
-        confidence: the ASR engine's confidence in [0, 1] when it reports one.
-        reason: why ``reward`` is ``None``; ``None`` when there is a reward.
+        confidence: the calibrated probability that the sign of ``score`` is right, when a
+            calibrator fitted for this engine and sentiment model applies; else ``None``.
+        reason: why ``reward`` is ``None``; ``None`` when there is a reward. An abstention
+            for low confidence names the weakest signal.
         asr_engine, sentiment_model: names of the components that produced it.
         asr_seconds, sentiment_seconds, seconds: time spent in each step and in total (for
             a batch, the batch's time divided by the number of utterances).
+        asr_confidence: the engine's own score in [0, 1] (Whisper: exp of the mean token
+            log-probability), when it reports one.
+        signals: the calibrator's inputs (:data:`voicereward.calibration.SIGNALS`), for
+            engines that report token log-probabilities.
     """
 
     transcript: str
@@ -75,6 +86,8 @@ class Feedback:
     asr_seconds: float
     sentiment_seconds: float
     seconds: float
+    asr_confidence: float | None = None
+    signals: dict[str, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict of the record."""
@@ -91,8 +104,15 @@ class VoiceFeedback:
             the embedded student model; ``"minilm"``, ``"llm"``, ``"vader"``; a Hugging Face
             checkpoint path or id) or a model object.
         scale: multiplies the sentiment score; the paper adds the raw score (``scale=1``).
-        min_confidence: when set, transcripts whose ASR confidence is below it give no
-            feedback (engines that report no confidence are not gated).
+        min_confidence: give no feedback when the calibrated confidence is below this. The
+            default, ``"calibrated"``, is the calibrator's threshold chosen on validation
+            voices (a trade-off: it abstains on some right answers to avoid most wrong
+            ones; figures in the README); ``None`` always answers. Where no calibrator
+            applies (another engine or sentiment model), a number gates the engine's own
+            confidence and ``"calibrated"`` turns the gate off.
+        calibrator: ``"default"`` (the committed :mod:`voicereward.calibration` model), a
+            path to a calibrator JSON file, a :class:`~voicereward.calibration.Calibrator`,
+            or ``None`` (no calibrated confidence).
         min_magnitude: when > 0, scores with ``|score| < min_magnitude`` give no feedback
             (treat neutral, non-evaluative speech as no feedback).
         strict: raise per-utterance errors instead of returning ``reward=None``.
@@ -109,7 +129,8 @@ class VoiceFeedback:
         sentiment: str | _Scorer | None = None,
         *,
         scale: float = 1.0,
-        min_confidence: float | None = None,
+        min_confidence: float | str | None = "calibrated",
+        calibrator: Any = "default",
         min_magnitude: float = 0.0,
         strict: bool = False,
         max_seconds: float = 30.0,
@@ -127,7 +148,28 @@ class VoiceFeedback:
         self.asr = asr
         self.sentiment = sentiment
         self.scale = scale
+        self.calibrator = _resolve_calibrator(calibrator)
+        self.calibrated = self.calibrator is not None and self.calibrator.applies_to(
+            asr.name, sentiment.name
+        )
+        if min_confidence == "calibrated":
+            min_confidence = self.calibrator.min_confidence if self.calibrated else None
+            if not self.calibrated and self.calibrator is not None:
+                log.info(
+                    "no calibrated confidence gate: the calibrator was fitted for %s + %s, "
+                    "not %s + %s (refit with `voicereward calibrate`)",
+                    self.calibrator.asr_engine,
+                    self.calibrator.sentiment_model,
+                    asr.name,
+                    sentiment.name,
+                )
+        elif isinstance(min_confidence, str):
+            raise UserError(
+                f"min_confidence must be a number, None or 'calibrated', not {min_confidence!r}"
+            )
         self.min_confidence = min_confidence
+        self._snapper = None
+        self._snapper_lock = threading.Lock()
         self.min_magnitude = min_magnitude
         self.strict = strict
         self.max_seconds = max_seconds
@@ -160,12 +202,23 @@ class VoiceFeedback:
         asr_done = time.perf_counter()
         asr_seconds = (asr_done - start) / max(len(valid), 1)
 
-        texts = [t.text for t in transcripts.values() if t.text]
+        heard = [t for t in transcripts.values() if t.text]
+        # the transcript and its n-best alternatives, scored in one pass
+        texts = [text for t in heard for text in (t.text, *t.alternatives)]
         scores = iter(self._score(texts))
-        sentiment_seconds = (time.perf_counter() - asr_done) / max(len(texts), 1)
-        for i, transcript in transcripts.items():  # postprocess: gate and scale
-            score = next(scores) if transcript.text else None
-            results[i] = self._decide(transcript, score, asr_seconds, sentiment_seconds)
+        distances = self._phrase_distances([t.text for t in heard if t.avg_logprob is not None])
+        sentiment_seconds = (time.perf_counter() - asr_done) / max(len(heard), 1)
+        clip_of = dict(zip(valid, samples, strict=True))
+        for i, transcript in transcripts.items():  # postprocess: signals, gate and scale
+            score, signals = None, None
+            if transcript.text:
+                score = next(scores)
+                alternative_scores = [next(scores) for _ in transcript.alternatives]
+                if transcript.avg_logprob is not None:
+                    signals = measure_signals(
+                        clip_of[i], transcript, score, alternative_scores, next(distances)
+                    )
+            results[i] = self._decide(transcript, score, signals, asr_seconds, sentiment_seconds)
         return [r for r in results if r is not None]
 
     # -- steps -----------------------------------------------------------------------------
@@ -192,18 +245,44 @@ class VoiceFeedback:
             return []
         return [max(-1.0, min(1.0, float(s))) for s in self.sentiment.score_batch(texts)]
 
-    def _decide(self, transcript, score, asr_seconds, sentiment_seconds) -> Feedback:
+    def _phrase_distances(self, texts: list[str]):
+        """Phoneme distance of each text to the nearest dataset phrase (one espeak-ng load)."""
+        if not texts:
+            return iter(())
+        with self._snapper_lock:
+            if self._snapper is None:
+                from voicereward.asr.snap import PhraseSnapper
+                from voicereward.corpora import load_dataset
+
+                self._snapper = PhraseSnapper([p.text for p in load_dataset()], 1.0)
+        self._snapper.sounds(texts)  # converts the new ones in one call
+        return iter([self._snapper.nearest(text)[1] for text in texts])
+
+    def _decide(self, transcript, score, signals, asr_seconds, sentiment_seconds) -> Feedback:
         reason = None
-        confidence = transcript.confidence
+        asr_confidence = transcript.confidence
+        confidence = None
+        if signals is not None and self.calibrated:
+            confidence = self.calibrator.probability(signals)
         if not transcript.text:
             reason = transcript.reason or "nothing recognised"
+        elif self.min_confidence is not None and confidence is not None:
+            if confidence < self.min_confidence:
+                reason = (
+                    f"confidence {confidence:.2f} below {self.min_confidence:.2f}; weakest "
+                    f"signal: {self.calibrator.weakest_signal(signals)}"
+                )
         elif (
             self.min_confidence is not None
-            and confidence is not None
-            and (confidence < self.min_confidence)
+            and not self.calibrated
+            and asr_confidence is not None
+            and asr_confidence < self.min_confidence
         ):
-            reason = f"ASR confidence {confidence:.2f} below {self.min_confidence:.2f}"
-        elif abs(score) < self.min_magnitude:
+            reason = (
+                f"ASR confidence {asr_confidence:.2f} below {self.min_confidence:.2f} "
+                "(uncalibrated: no calibrator for this engine and sentiment model)"
+            )
+        if reason is None and transcript.text and abs(score) < self.min_magnitude:
             reason = f"neutral: |score| {abs(score):.2f} below {self.min_magnitude:.2f}"
         if reason is not None:
             log.info("no feedback: %s (transcript %r)", reason, transcript.text)
@@ -218,6 +297,8 @@ class VoiceFeedback:
             asr_seconds=asr_seconds,
             sentiment_seconds=sentiment_seconds if transcript.text else 0.0,
             seconds=asr_seconds + (sentiment_seconds if transcript.text else 0.0),
+            asr_confidence=asr_confidence,
+            signals=signals,
         )
 
     def _no_feedback(self, reason: str, start: float, exc: Exception) -> Feedback:
@@ -236,6 +317,14 @@ class VoiceFeedback:
             sentiment_seconds=0.0,
             seconds=time.perf_counter() - start,
         )
+
+
+def _resolve_calibrator(calibrator: Any) -> Calibrator | None:
+    if calibrator is None or isinstance(calibrator, Calibrator):
+        return calibrator
+    if isinstance(calibrator, str) and calibrator == "default":
+        return default_calibrator()
+    return Calibrator.load(calibrator)
 
 
 _shared: dict[tuple, VoiceFeedback] = {}
@@ -257,7 +346,8 @@ def to_reward(audio: Any, sample_rate: int | None = None, **options: Any) -> flo
     ``audio`` is a file path, the bytes of an audio file, or a numpy array (then give
     ``sample_rate``). ``options`` are :class:`VoiceFeedback`'s; the models for each set of
     options load once per process. Per-utterance problems give ``None`` (logged with the
-    reason) unless ``strict=True``.
+    reason) unless ``strict=True``; so does an utterance whose calibrated confidence is below
+    the default ``min_confidence`` (``min_confidence=None`` always answers).
 
     >>> to_reward("well_done.wav")  # doctest: +SKIP
     0.93

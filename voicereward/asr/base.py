@@ -64,6 +64,11 @@ class Transcript:
     :param seconds: wall-clock processing time for this clip (loading and detection included).
     :param reason: why ``text`` is empty (:data:`NO_SPEECH`, :data:`NOT_RECOGNISED`,
         :data:`OUT_OF_GRAMMAR`); ``None`` when there is text.
+    :param avg_logprob: the decoder's mean log-probability per token of ``text``, for engines
+        that have one (Whisper).
+    :param no_speech_prob: the decoder's probability that the clip holds no speech (Whisper).
+    :param alternatives: the next-best distinct hypotheses, best first (Whisper's n-best list),
+        so that a caller can tell whether they mean the same thing as ``text``.
     """
 
     text: str
@@ -71,6 +76,9 @@ class Transcript:
     engine: str
     seconds: float
     reason: str | None = None
+    avg_logprob: float | None = None
+    no_speech_prob: float | None = None
+    alternatives: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -80,6 +88,9 @@ class Recognition:
     text: str
     confidence: float | None = None
     reason: str | None = None
+    avg_logprob: float | None = None
+    no_speech_prob: float | None = None
+    alternatives: tuple[str, ...] = ()
 
 
 class ASREngine(ABC):
@@ -113,6 +124,9 @@ class ASREngine(ABC):
             engine=self.name,
             seconds=time.perf_counter() - start,
             reason=recognition.reason,
+            avg_logprob=recognition.avg_logprob,
+            no_speech_prob=recognition.no_speech_prob,
+            alternatives=recognition.alternatives,
         )
 
     def transcribe_batch(

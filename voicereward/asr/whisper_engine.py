@@ -90,6 +90,8 @@ class WhisperEngine(ASREngine):
         (see :data:`voicereward.enhance.ENHANCERS`); ``None`` for none.
     :param detector: speech detector run first (``None``: off).
     :param max_seconds: longest clip accepted.
+    :param alternatives: how many next-best distinct hypotheses a transcript carries (for the
+        calibrated confidence's n-best agreement).
     """
 
     def __init__(
@@ -113,8 +115,10 @@ class WhisperEngine(ASREngine):
         enhance: str | None = None,
         detector: SpeechDetector | None = DEFAULT_DETECTOR,
         max_seconds: float = 30.0,
+        alternatives: int = 4,
     ) -> None:
         super().__init__(detector=detector, max_seconds=max_seconds)
+        self.alternatives = alternatives
         if not 1.0 <= window_seconds <= _MAX_WINDOW_SECONDS:
             raise ASRError(f"window_seconds must be within 1-30, got {window_seconds}")
         from faster_whisper import WhisperModel
@@ -205,6 +209,7 @@ class WhisperEngine(ASREngine):
             max_length=min(_MAX_LENGTH, len(prompt) + self.token_cap(seconds)),
             no_repeat_ngram_size=self.no_repeat_ngram_size,
             return_scores=True,
+            return_no_speech_prob=True,
             suppress_blank=True,
             suppress_tokens=self._suppress_tokens,
         )[0]
@@ -216,7 +221,15 @@ class WhisperEngine(ASREngine):
         text, score = self._choose(hypotheses)
         if self._snapper is not None and normalize_text(text) not in self._vocabulary:
             text = self._snapper.snap(h for h, _ in hypotheses if h) or text
-        return Recognition(text, math.exp(score) if text else None)
+        if not text:
+            return Recognition("", no_speech_prob=result.no_speech_prob)
+        return Recognition(
+            text,
+            math.exp(score),
+            avg_logprob=score,
+            no_speech_prob=result.no_speech_prob,
+            alternatives=_alternatives(text, hypotheses, self.alternatives),
+        )
 
     @property
     def _uses_n_best(self) -> bool:
@@ -252,7 +265,22 @@ class WhisperEngine(ASREngine):
         if not text:
             return Recognition("")
         mean_logprob = sum(piece.avg_logprob for piece in pieces) / len(pieces)
-        return Recognition(text, math.exp(mean_logprob))
+        no_speech = max(piece.no_speech_prob for piece in pieces)
+        return Recognition(
+            text, math.exp(mean_logprob), avg_logprob=mean_logprob, no_speech_prob=no_speech
+        )
+
+
+def _alternatives(text: str, hypotheses: list[tuple[str, float]], count: int) -> tuple[str, ...]:
+    """Up to ``count`` distinct hypotheses other than ``text`` (as normalised), best first."""
+    seen = {normalize_text(text)}
+    others = []
+    for hypothesis, _score in hypotheses:
+        key = normalize_text(hypothesis)
+        if key and key not in seen and len(others) < count:
+            seen.add(key)
+            others.append(hypothesis)
+    return tuple(others)
 
 
 def _as_sentence(phrase: str) -> str:
