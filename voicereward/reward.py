@@ -278,10 +278,8 @@ class VoiceFeedback:
             and asr_confidence is not None
             and asr_confidence < self.min_confidence
         ):
-            reason = (
-                f"ASR confidence {asr_confidence:.2f} below {self.min_confidence:.2f} "
-                "(uncalibrated: no calibrator for this engine and sentiment model)"
-            )
+            # no calibrator for this engine and sentiment model: the engine's own score
+            reason = f"ASR confidence {asr_confidence:.2f} below {self.min_confidence:.2f}"
         if reason is None and transcript.text and abs(score) < self.min_magnitude:
             reason = f"neutral: |score| {abs(score):.2f} below {self.min_magnitude:.2f}"
         if reason is not None:
