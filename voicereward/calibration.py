@@ -41,10 +41,11 @@ from typing import Any
 
 import numpy as np
 
+from voicereward import resources
 from voicereward.audio import SAMPLE_RATE, trim_silence
 from voicereward.errors import UserError
 
-CALIBRATOR_PATH = Path(__file__).parent / "data" / "calibrator.json"
+CALIBRATOR_PATH = resources.DATA_DIR / "calibrator.json"
 
 SIGNALS: tuple[str, ...] = (
     "avg_logprob",
