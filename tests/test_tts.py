@@ -172,3 +172,12 @@ def test_synth_writes_neural_voices_in_the_same_manifest_format(tmp_path):
     }
     for row in rows:
         assert ":" not in row["path"] and load_audio(tmp_path / "set" / row["path"]).size > 0
+
+
+def test_a_klatt_variant_repeats_across_clock_seconds():
+    # "+f3" adds breath noise from espeak-ng's generator, which it seeds from the clock.
+    import time
+
+    first = synthesize("Good job", "en-us+f3")
+    time.sleep(1.1)
+    assert np.array_equal(first, synthesize("Good job", "en-us+f3"))

@@ -127,6 +127,9 @@ class _Espeak:
                 self._set_voice(lib, voice)
                 lib.espeak_SetParameter(_ESPEAK_RATE, rate, 0)
                 lib.espeak_SetParameter(_ESPEAK_PITCH, pitch, 0)
+                # Klatt variants ("+f3") add breath noise from espeak-ng's generator, seeded
+                # from the clock at initialisation: pin it so a call repeats exactly.
+                lib.espeak_ng_SetRandSeed(0)
                 self._chunks = []
                 status = lib.espeak_Synth(
                     encoded, len(encoded), 0, 0, 0, _ESPEAK_CHARS_UTF8, None, None
