@@ -452,7 +452,9 @@ def _clip_values(
         from voicereward.reward import to_reward
 
         snr_db, gate = config.get("snr_db"), config.get("min_confidence")
-        options = {} if gate is None else {"min_confidence": gate}
+        # No gate means the trainer always answers, as in the committed grids (the library's
+        # default now abstains below its calibrated confidence).
+        options = {"min_confidence": gate}
         for done, key in enumerate(missing, 1):
             voice, text = key.split("\t", 1)
             audio = tts.synthesize(text, voice)
