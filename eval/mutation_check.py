@@ -205,7 +205,7 @@ def copy_tree(root: Path, dest: Path) -> None:
 
 def run_tests(copy: Path, tests: tuple[str, ...], timeout: float) -> tuple[str, float, str]:
     """``pytest -x -q`` on ``tests`` in ``copy``: ("passed" | "failed" | "timeout", seconds,
-    the output's last lines)."""
+    the first failing test's summary line, else the output's last lines)."""
     env = os.environ | {
         "PYTHONPATH": str(copy),
         "PYTHONDONTWRITEBYTECODE": "1",  # a mutated file must never meet a stale .pyc
@@ -220,7 +220,9 @@ def run_tests(copy: Path, tests: tuple[str, ...], timeout: float) -> tuple[str, 
         )
     except subprocess.TimeoutExpired:
         return "timeout", time.monotonic() - start, ""
-    tail = "\n".join((done.stdout + done.stderr).strip().splitlines()[-3:])
+    lines = (done.stdout + done.stderr).strip().splitlines()
+    failed = [line for line in lines if line.startswith(("FAILED ", "ERROR "))]
+    tail = failed[0] if failed else "\n".join(lines[-3:])
     return ("passed" if done.returncode == 0 else "failed"), time.monotonic() - start, tail
 
 
@@ -241,7 +243,7 @@ def check(mutations: tuple[Mutation, ...], timeout: float) -> list[dict]:
             path = copy / mutation.file
             original = path.read_text(encoding="utf-8")
             if original.count(mutation.old) != 1:
-                rows.append({"mutation": mutation, "result": "stale", "seconds": 0.0})
+                rows.append({"mutation": mutation, "result": "stale", "seconds": 0.0, "by": ""})
                 continue
             path.write_text(original.replace(mutation.old, mutation.new), encoding="utf-8")
             try:
@@ -249,18 +251,25 @@ def check(mutations: tuple[Mutation, ...], timeout: float) -> list[dict]:
             finally:
                 path.write_text(original, encoding="utf-8")
             result = {"failed": "killed", "passed": "SURVIVED", "timeout": "timeout"}[status]
-            rows.append({"mutation": mutation, "result": result, "seconds": seconds})
-            print(f"{result:>8} {seconds:6.0f} s  {mutation.name}", flush=True)
+            caught_by = ""
+            if result == "killed" and tail.startswith(("FAILED ", "ERROR ")):
+                caught_by = tail.split(" - ")[0].split(" ", 1)[1]
+            rows.append(
+                {"mutation": mutation, "result": result, "seconds": seconds, "by": caught_by}
+            )
+            print(f"{result:>8} {seconds:6.0f} s  {mutation.name}  {caught_by}", flush=True)
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| mutation | file | tests run | result | s |", "|---|---|---|---|---|"]
+    lines = ["| mutation | file | tests run | result | first failing test | s |"]
+    lines.append("|---|---|---|---|---|---|")
     for row in rows:
         m = row["mutation"]
         tests = "`" + " ".join(t.removeprefix("tests/") for t in m.tests) + "`"
         lines.append(
-            f"| {m.name} | `{m.file}` | {tests} | **{row['result']}** | {row['seconds']:.0f} |"
+            f"| {m.name} | `{m.file}` | {tests} | **{row['result']}** | "
+            f"{row['by'].split('::')[-1] or '-'} | {row['seconds']:.0f} |"
         )
     killed = sum(row["result"] == "killed" for row in rows)
     lines.append(f"\n{killed} of {len(rows)} mutations killed.")
