@@ -193,14 +193,18 @@ def tree_files(root: Path) -> list[str]:
         capture_output=True,
         check=True,
     ).stdout
-    return [name for name in listed.decode().split("\0") if name and (root / name).is_file()]
+    names = [name for name in listed.decode().split("\0") if name]
+    return [name for name in names if (root / name).is_symlink() or (root / name).is_file()]
 
 
 def copy_tree(root: Path, dest: Path) -> None:
     for name in tree_files(root):
-        target = dest / name
+        source, target = root / name, dest / name
         target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(root / name, target)
+        if source.is_symlink():  # e.g. voicereward/_corpora -> ../corpora: keep it a link
+            target.symlink_to(os.readlink(source))
+        else:
+            shutil.copy2(source, target)
 
 
 def run_tests(copy: Path, tests: tuple[str, ...], timeout: float) -> tuple[str, float, str]:
