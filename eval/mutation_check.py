@@ -176,11 +176,18 @@ MUTATIONS = (
         ("tests/test_reward.py",),
     ),
     Mutation(
-        "the confidence gate lets low-confidence transcripts through",
+        "the ASR-confidence gate (no calibrator) lets low confidence through",
         "voicereward/reward.py",
-        "and (confidence < self.min_confidence)",
-        "and (confidence < 0.0)",
+        "and asr_confidence < self.min_confidence",
+        "and asr_confidence < 0.0",
         ("tests/test_reward.py",),
+    ),
+    Mutation(
+        "the calibrated gate lets low-confidence transcripts through",
+        "voicereward/reward.py",
+        "if confidence < self.min_confidence:",
+        "if confidence < 0.0:",
+        ("tests/test_abstention.py",),
     ),
 )
 
