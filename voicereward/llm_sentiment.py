@@ -24,7 +24,6 @@ take seconds instead of the ~1 min of de-quantising.
 from __future__ import annotations
 
 import copy
-import hashlib
 import importlib
 import importlib.util
 from collections.abc import Sequence
@@ -33,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from voicereward.sentiment import LLM_MODEL, SentimentModel, SentimentModelError
+from voicereward.sentiment_train import file_sha256
 
 LABELS = ("negative", "neutral", "positive")  # the order of HEAD_CLASSES
 INSTRUCTION = (
@@ -96,15 +96,6 @@ LANGUAGE_MODELS = {
     ),
 }
 DEFAULT_LANGUAGE_MODEL = "gemma3-270m"
-
-
-def file_sha256(path: str | Path) -> str:
-    """sha256 of a file, read in 1 MiB blocks."""
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def verify_file(path: Path, size: int, sha256: str) -> None:
