@@ -532,6 +532,73 @@ NEUTRAL_REMARKS = (
     "i am holding my end",
     "i will count to three",
 )
+# Comparisons with an earlier try: "better" is praise and "worse" criticism, whatever amount
+# word comes before it (the corrections above use the same amounts with a direction).
+COMPARISON_AMOUNTS = ("a lot", "much", "far", "way", "a bit", "a little", "loads", "so much")
+BEFORE = ("last time", "before", "the last one", "the first try", "earlier", "your last go")
+STEADIER = (
+    "steadier",
+    "more stable",
+    "more level",
+    "smoother",
+    "flatter",
+    "straighter",
+    "more even",
+    "more balanced",
+    "neater",
+)
+SHAKIER = (
+    "shakier",
+    "more wobbly",
+    "less stable",
+    "less level",
+    "messier",
+    "more crooked",
+    "bumpier",
+    "sloppier",
+    "less even",
+)
+COMPARISONS = (
+    "{amount} better",
+    "that is {amount} better",
+    "better than {before}",
+    "{amount} better than {before}",
+    "{amount} {cmp} now",
+    "{cmp} than {before}",
+    "it is {cmp} now",
+)
+COMPARISONS_NEGATIVE = (
+    "{amount} worse",
+    "that is {amount} worse",
+    "worse than {before}",
+    "{amount} worse than {before}",
+)
+# Marks out of ten or five: high marks are praise, low marks criticism.
+MARK_FRAMES = (
+    "{n} out of {of}",
+    "that is a {n} out of {of}",
+    "i would give that a {n} out of {of}",
+    "{n} out of {of} for that",
+    "solid {n} out of {of}",
+)
+HIGH_MARKS = {"ten": ("seven", "eight", "nine", "ten"), "five": ("four", "five")}
+LOW_MARKS = {"ten": ("zero", "one", "two", "three", "four"), "five": ("zero", "one", "two")}
+# Instructions about the carrying itself: neutral, even with a manner word ("slowly").
+INSTRUCTION_VERBS = ("pick up", "put down", "set down", "lift", "carry", "turn", "move", "hold")
+INSTRUCTION_OBJECTS = ("the table", "your side", "it", "the tray", "the box", "that end")
+MANNERS = ("slowly", "gently", "carefully", "together", "now", "when you are ready", "with me")
+NEUTRAL_REQUESTS = (
+    "let me {check} something",
+    "i need to {check} something",
+    "give me a second to {check} the {thing}",
+    "turn around {manner}",
+    "walk {manner}",
+)
+REQUEST_SLOTS = {
+    "check": ("check", "look at", "fix", "adjust", "move"),
+    "thing": ("cable", "camera", "door", "rug", "light"),
+    "manner": MANNERS,
+}
 FILLERS = ("uh", "um", "hmm", "er")
 
 
@@ -611,6 +678,31 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
     for pattern in NEUTRAL:
         filled = sorted(set(_slots(pattern, NEUTRAL_SLOTS)))
         out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(10, len(filled)))]
+    # Added after the dev-list revision: appended last, so the earlier samples stay the same.
+    comparison_slots = {"amount": COMPARISON_AMOUNTS, "before": BEFORE}
+    for patterns, adjectives, label in ((COMPARISONS, STEADIER, 1), (COMPARISONS_NEGATIVE, (), -1)):
+        for pattern in patterns:
+            filled = sorted(set(_slots(pattern, comparison_slots | {"cmp": adjectives})))
+            out += [
+                Utterance(t, label, "comparison") for t in rng.sample(filled, min(12, len(filled)))
+            ]
+    for pattern in COMPARISONS[4:]:  # the same frames with a worse state: criticism
+        filled = sorted(set(_slots(pattern, comparison_slots | {"cmp": SHAKIER})))
+        out += [Utterance(t, -1, "comparison") for t in rng.sample(filled, min(12, len(filled)))]
+    for marks, label in ((HIGH_MARKS, 1), (LOW_MARKS, -1)):
+        for pattern in MARK_FRAMES:
+            for of, numbers in marks.items():
+                out += [Utterance(pattern.format(n=n, of=of), label, "marks") for n in numbers]
+    instructions = [
+        f"{verb} {obj} {manner}"
+        for verb in INSTRUCTION_VERBS
+        for obj in INSTRUCTION_OBJECTS
+        for manner in MANNERS
+    ]
+    out += [Utterance(t, 0, "neutral") for t in rng.sample(instructions, 60)]
+    for pattern in NEUTRAL_REQUESTS:
+        filled = sorted(set(_slots(pattern, REQUEST_SLOTS)))
+        out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(8, len(filled)))]
     return out
 
 
