@@ -163,7 +163,7 @@ SURFACE_FORMS = {
     "asr": lambda t: t[:1].upper() + t[1:] + ".",
     "filler": lambda t: "Uh, " + t,
 }
-BACKENDS = ("student", "minilm", "vader", "llm")
+BACKENDS = ("student", "minilm", "vader", "llm", "llm:smollm2-135m")
 
 
 def rss_mb() -> float:
@@ -172,8 +172,9 @@ def rss_mb() -> float:
         return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
-def measure_backend(name: str) -> dict:
+def measure_backend(name: str, forms: list[str] | None = None) -> dict:
     """One backend: load time and memory, accuracy per list and surface form, latency."""
+    forms = forms or list(SURFACE_FORMS)
     before = rss_mb()
     started = time.perf_counter()
     model = load_sentiment(name)
@@ -184,15 +185,16 @@ def measure_backend(name: str) -> dict:
         "load_s": load_s,
         "rss_mb": rss_mb(),
         "rss_added_mb": rss_mb() - before,
+        "forms": forms,
     }
     sign_changes = 0
     for list_name, texts in lists.items():
         per_form = {}
-        for form_name, form in SURFACE_FORMS.items():
-            scores = model.score_batch([form(t.text) for t in texts])
+        for form_name in forms:
+            scores = model.score_batch([SURFACE_FORMS[form_name](t.text) for t in texts])
             per_form[form_name] = scores
             result[f"{list_name}/{form_name}"] = st.accuracy(scores, [t.label for t in texts])
-        reference = per_form["reference"]
+        reference = per_form[forms[0]]
         changed = [
             texts[i].text
             for values in per_form.values()
@@ -202,12 +204,12 @@ def measure_backend(name: str) -> dict:
         sign_changes += len(changed)
         result[f"{list_name}/wrong"] = [
             f"{t.text} ({s:+.2f})"
-            for t, s in zip(texts, per_form["as written"], strict=True)
+            for t, s in zip(texts, per_form[forms[0]], strict=True)
             if not st.is_correct(s, t.label)
         ]
         if texts[0].category:
             report = st.accuracy_report(
-                dict(zip([t.text for t in texts], per_form["as written"], strict=True)), texts
+                dict(zip([t.text for t in texts], per_form[forms[0]], strict=True)), texts
             )
             result[f"{list_name}/by_category"] = report["by_category"]
     result["sign_changes_between_forms"] = sign_changes
@@ -218,13 +220,14 @@ def measure_backend(name: str) -> dict:
 def print_backends(rows: list[dict]) -> None:
     """Markdown: accuracy per list and form, invariance, speed and memory per backend."""
     lists = list(evaluation_lists())
-    header = ["backend"] + [f"{n} ({f})" for n in lists for f in SURFACE_FORMS]
+    forms = [f for f in SURFACE_FORMS if all(f in row["forms"] for row in rows)]
+    header = ["backend"] + [f"{n} ({f})" for n in lists for f in forms]
     header += ["sign changes", "p50 ms", "batch ms/text", "load s", "RSS MB"]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
     for row in rows:
         cells = [row["backend"]]
-        cells += [f"{row[f'{n}/{f}']:.3f}" for n in lists for f in SURFACE_FORMS]
+        cells += [f"{row[f'{n}/{f}']:.3f}" for n in lists for f in forms]
         cells += [
             str(row["sign_changes_between_forms"]),
             f"{row['p50_ms']:.1f}",
@@ -242,6 +245,12 @@ def main() -> None:
         default="student,minilm,vader",
         help=f"Comma-separated backends out of {', '.join(BACKENDS)} (llm is slow to load).",
     )
+    parser.add_argument(
+        "--forms",
+        default=",".join(SURFACE_FORMS),
+        help="Comma-separated surface forms to score, the first one the reference of the sign "
+        f"changes and the error lists (default: all of {', '.join(SURFACE_FORMS)}).",
+    )
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)  # a child process
     parser.add_argument(
         "--ablation", action="store_true", help="Also refit the minilm head's ablations."
@@ -250,15 +259,22 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=st.DEFAULT_SEED, help="Seed of the fits.")
     parser.add_argument("--json", default=None, help="Also write the results to this file.")
     args = parser.parse_args()
+    forms = args.forms.split(",")
+    unknown = sorted(set(forms) - set(SURFACE_FORMS))
+    if unknown:
+        parser.error(f"unknown surface forms {unknown}; choose from {', '.join(SURFACE_FORMS)}")
     if args.one:
-        print(json.dumps(measure_backend(args.one)))
+        print(json.dumps(measure_backend(args.one, forms)))
         return
 
     # Each backend in its own process, so that its load time and memory are its own.
     rows = []
     for name in args.backends.split(","):
         child = subprocess.run(
-            [sys.executable, __file__, "--one", name], capture_output=True, text=True, check=True
+            [sys.executable, __file__, "--one", name, "--forms", args.forms],
+            capture_output=True,
+            text=True,
+            check=True,
         )
         rows.append(json.loads(child.stdout.strip().splitlines()[-1]))
     print_backends(rows)

@@ -465,7 +465,8 @@ def load_sentiment(name: str | None = None, **options: Any) -> SentimentModel:
             (:mod:`voicereward.sentiment_student`; options ``encoder_path``, ``weights_path``);
             ``"minilm"`` -> the earlier frozen encoder + linear head (``encoder_path``,
             ``head_path``); ``"llm"`` -> a small language model read few-shot
-            (:mod:`voicereward.llm_sentiment`; needs the ``llm`` extra); ``"vader"`` -> VADER;
+            (:mod:`voicereward.llm_sentiment`; needs the ``llm`` extra; ``"llm:NAME"``: another
+            of its ``LANGUAGE_MODELS``, e.g. ``"llm:smollm2-135m"``); ``"vader"`` -> VADER;
             anything else -> a Hugging Face sequence-classification checkpoint by local path
             or hub id (options ``label_values={label: value}``, ``max_tokens``).
         options: backend options, as listed; part of the cache key.
@@ -474,6 +475,8 @@ def load_sentiment(name: str | None = None, **options: Any) -> SentimentModel:
         SentimentModelError: the model cannot be found or loaded, or an option is unknown.
     """
     name = name or DEFAULT_MODEL
+    if name.startswith(LLM_MODEL + ":"):  # "llm:smollm2-135m": another shipped language model
+        name, options = LLM_MODEL, {**options, "model": name.split(":", 1)[1]}
     key = _cache_key(name, options)
     with _CACHE_LOCK:
         if key not in _CACHE:
