@@ -293,22 +293,32 @@ _gate_option = click.option(
 )
 
 
+def _probability_or(value: str, word: str, option: str = "--min-confidence") -> float | str:
+    """A probability in 0-1, or the one ``word`` the option also takes."""
+    if value.strip().lower() == word:
+        return word
+    try:
+        number = float(value)
+    except ValueError:
+        number = -1.0
+    if not 0.0 <= number <= 1.0:
+        raise click.BadParameter(
+            f"takes a probability in 0-1 or '{word}', got {value!r}", param_hint=option
+        )
+    return number
+
+
 def _gate(min_confidence: str | None) -> dict:
     """VoiceFeedback's gate options for ``--min-confidence`` (nothing given: its default)."""
     if min_confidence is None:
         return {}
-    if min_confidence.strip().lower() == "none":
-        return {"min_confidence": None}
-    try:
-        value = float(min_confidence)
-    except ValueError:
-        value = -1.0
-    if not 0.0 <= value <= 1.0:
-        raise click.BadParameter(
-            f"takes a probability in 0-1 or 'none', got {min_confidence!r}",
-            param_hint="--min-confidence",
-        )
-    return {"min_confidence": value}
+    value = _probability_or(min_confidence, "none")
+    return {"min_confidence": None if value == "none" else value}
+
+
+def _trainer_gate(value: str | None) -> float | str | None:
+    """The experiment's ``--min-confidence``: none given is no gate (the committed grids)."""
+    return None if value is None else _probability_or(value, "calibrated")
 
 
 @main.command("transcribe", epilog=_EXIT_CODES)
@@ -434,9 +444,9 @@ def sentiment_train_command(
 @click.option(
     "--model",
     default=None,
-    help="Sentiment model: student (default), minilm (the earlier head), llm (a small language "
-    "model, needs the llm extra), vader, or a Hugging Face sequence-classification checkpoint "
-    "path or hub id.",
+    help="Sentiment model: student (default), minilm (the earlier head), llm (Gemma 3 270M read "
+    "few-shot, needs the llm extra; llm:smollm2-135m for SmolLM2), vader, or a Hugging Face "
+    "sequence-classification checkpoint path or hub id.",
 )
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per line.")
 @friendly_errors
@@ -627,9 +637,9 @@ def train_command(
 _sentiment_option = click.option(
     "--sentiment-model",
     default=None,
-    help="Sentiment model: student (default, embedded), minilm (the earlier head), llm (a "
-    "small language model, needs the llm extra), vader, or a Hugging Face "
-    "sequence-classification checkpoint path or hub id.",
+    help="Sentiment model: student (default, embedded), minilm (the earlier head), llm (Gemma 3 "
+    "270M read few-shot, needs the llm extra; llm:smollm2-135m for SmolLM2), vader, or a "
+    "Hugging Face sequence-classification checkpoint path or hub id.",
 )
 
 
@@ -1063,10 +1073,11 @@ def _load_average() -> str:
 )
 @click.option(
     "--min-confidence",
-    type=float,
+    callback=lambda ctx, param, value: _trainer_gate(value),
     default=None,
-    help="Voice trainer: the pipeline's confidence gate; a transcript whose ASR confidence is "
-    "below it gives no feedback [default: no gate].",
+    help="Voice trainer: the pipeline's confidence gate, a probability in 0-1 or 'calibrated' "
+    "(the library's calibrated confidence and threshold); below it no feedback is given "
+    "[default: no gate].",
 )
 @click.option(
     "--flip-fraction",
@@ -1120,7 +1131,7 @@ def experiment_command(
     threshold: float,
     eval_split: str,
     snr: float | None,
-    min_confidence: float | None,
+    min_confidence: float | str | None,
     flip_fraction: float,
     out: str,
     report_only: bool,

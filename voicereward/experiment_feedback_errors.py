@@ -34,10 +34,10 @@ from voicereward.experiments import (
     run_experiment,
 )
 
-GATE = 0.5
-"""The confidence gate of the gated condition: Whisper's confidence is the geometric-mean
-token probability of the transcript, and the gate abstains below one half. Fixed in advance,
-not tuned on these runs (a calibrated gate is separate work)."""
+GATE = "calibrated"
+"""The confidence gate of the gated condition: the library's default, the calibrated
+probability that the sign is right (``voicereward/data/calibrator.json``) against its committed
+threshold. Fitted on synthesized clips by ``voicereward calibrate``, not on these runs."""
 
 
 @dataclass(frozen=True)
@@ -47,14 +47,15 @@ class TrainerCondition:
     :param name: how the report names it
     :param kind: ``oracle``, ``text`` or ``voice``
     :param snr_db: voice: white noise at this SNR (``None``: clean)
-    :param min_confidence: voice: the confidence gate (``None``: none)
+    :param min_confidence: voice: the confidence gate (a number, ``"calibrated"``, or
+        ``None``: none)
     :param flip_fraction: share of feedbacks with a flipped sign
     """
 
     name: str
     kind: str
     snr_db: float | None = None
-    min_confidence: float | None = None
+    min_confidence: float | str | None = None
     flip_fraction: float = 0.0
 
     def source(
@@ -75,7 +76,9 @@ TRAINER_CONDITIONS = (
     TrainerCondition("oracle (exact +/-1)", "oracle"),
     TrainerCondition("voice, clean", "voice"),
     TrainerCondition("voice, 10 dB SNR", "voice", snr_db=10.0),
-    TrainerCondition(f"voice, 10 dB SNR, gate {GATE}", "voice", snr_db=10.0, min_confidence=GATE),
+    TrainerCondition(
+        "voice, 10 dB SNR, calibrated gate", "voice", snr_db=10.0, min_confidence=GATE
+    ),
     TrainerCondition("oracle, 10% of signs flipped", "oracle", flip_fraction=0.1),
     TrainerCondition("oracle, 30% of signs flipped", "oracle", flip_fraction=0.3),
 )

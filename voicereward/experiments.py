@@ -321,7 +321,7 @@ def clip_cache_dir() -> Path:
 
 
 def _pipeline_config(
-    kind: str, snr_db: float | None = None, min_confidence: float | None = None
+    kind: str, snr_db: float | None = None, min_confidence: float | str | None = None
 ) -> dict[str, Any]:
     """The configuration a trainer kind's values come from (file hashes, no model loaded).
 
@@ -329,6 +329,10 @@ def _pipeline_config(
     cache file and run keys it had before they were options."""
     if kind != "voice" and (snr_db is not None or min_confidence is not None):
         raise UserError("--snr and --min-confidence are speech conditions: use --trainer voice")
+    if isinstance(min_confidence, str) and min_confidence != "calibrated":
+        raise UserError(
+            f"min_confidence is a number in 0-1, 'calibrated' or None, not {min_confidence!r}"
+        )
     if kind == "oracle":
         return {"trainer": "oracle", "value": 1.0}
     from voicereward.corpora import DATASET_PATH
@@ -345,9 +349,13 @@ def _pipeline_config(
     if kind == "voice":
         from voicereward import tts
 
-        speech: dict[str, float] = {} if snr_db is None else {"snr_db": snr_db}
+        speech: dict[str, Any] = {} if snr_db is None else {"snr_db": snr_db}
         if min_confidence is not None:
             speech["min_confidence"] = min_confidence
+        if min_confidence == "calibrated":  # a refit changes the gate: a new cache and keys
+            from voicereward.calibration import CALIBRATOR_PATH
+
+            speech["calibrator"] = _sha256_of([CALIBRATOR_PATH])
         return config | {
             "pipeline": "tts.synthesize -> reward.to_reward (default ASR: whisper)",
             "voices": list(tts.DEFAULT_VOICES),
@@ -363,7 +371,7 @@ def build_feedback_source(
     on_clip: Callable[[int, int], None] | None = None,
     compute: bool = True,
     snr_db: float | None = None,
-    min_confidence: float | None = None,
+    min_confidence: float | str | None = None,
     flip_fraction: float = 0.0,
 ) -> FeedbackSource:
     """Precompute a trainer kind's feedback values (voice: every clip, cached on disk).
@@ -380,7 +388,8 @@ def build_feedback_source(
         clip gets its own fixed noise (seeded by voice, phrase and SNR), so a clip drawn twice
         sounds the same, as in the clean pipeline
     :param min_confidence: voice: the pipeline's confidence gate (``VoiceFeedback``'s
-        ``min_confidence``): a transcript below it gives no feedback
+        ``min_confidence``): below it no feedback is given; ``"calibrated"``: the committed
+        calibrator's confidence and threshold (its file hash joins the configuration)
     :param flip_fraction: flip the sign of this share of feedbacks (an adversarial trainer)
     """
     if not 0.0 <= flip_fraction <= 1.0:
