@@ -116,3 +116,13 @@ def test_inputs_that_are_not_audio_exit_1_and_good_ones_exit_0(inputs, command):
 def test_the_exit_codes_are_in_the_help(command):
     text = CliRunner().invoke(main, [command, "--help"]).output
     assert "Exit status: 0 when every FILE was read" in " ".join(text.split())
+
+
+def test_python_dash_m_runs_the_cli():
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "voicereward.cli", "--help"], capture_output=True, text=True
+    )
+    assert done.returncode == 0 and "Usage:" in done.stdout and "calibrate" in done.stdout

@@ -390,7 +390,6 @@ def test_the_threshold_and_speech_conditions_are_part_of_the_key():
         base_config(0.1, "/some/folder")
 
 
-
 def test_the_calibrated_gate_is_keyed_by_the_calibrator_file(tmp_path, monkeypatch):
     from voicereward import calibration
     from voicereward.experiments import _pipeline_config
@@ -407,6 +406,7 @@ def test_the_calibrated_gate_is_keyed_by_the_calibrator_file(tmp_path, monkeypat
         _pipeline_config("voice", 10.0, "strict")
     result = CliRunner().invoke(main, ["experiment", "--min-confidence", "high", "--runs", "1"])
     assert result.exit_code == 2 and "'calibrated'" in result.output
+
 
 def test_runs_count_the_wrong_sign_feedbacks_their_trainer_gave(tmp_path):
     specs = plan_grid(2, 12, ["sgd"], ["consec"], "oracle")

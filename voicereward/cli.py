@@ -1477,3 +1477,7 @@ def experiment_feedback_errors_command(
     if missing:
         click.echo(f"{missing} runs are not stored yet")
     click.echo(f"wrote {report}")
+
+
+if __name__ == "__main__":  # python -m voicereward.cli
+    main()

@@ -182,7 +182,7 @@ def load_causal_lm(gguf: Path, sha256: str) -> tuple[Any, Any]:
     try:  # a failed cache write only costs the next load its de-quantising time
         tokenizer.save_pretrained(cached)
         model.save_pretrained(cached)
-    except OSError:
+    except (OSError, ValueError):  # ValueError: transformers will not save some GGUF types
         pass
     return tokenizer, model
 
