@@ -39,22 +39,27 @@ print(json.dumps({{"score": result.score, "main": torch.get_num_threads(), **see
 """
 
 
-def _probe(order: str) -> dict:
+def _start_probe(order: str) -> subprocess.Popen:
     repo = Path(__file__).parents[1]
-    done = subprocess.run(
+    return subprocess.Popen(
         [sys.executable, "-c", PROBE, order],
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=300,
         env={**os.environ, "PYTHONPATH": str(repo)},
     )
-    assert done.returncode == 0, done.stderr[-2000:]
-    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 @pytest.fixture(scope="module")
 def probes() -> dict[str, dict]:
-    return {order: _probe(order) for order in ("worker-first", "main-first")}
+    # both interpreters at once: each spends most of its time loading the models
+    started = {order: _start_probe(order) for order in ("worker-first", "main-first")}
+    results = {}
+    for order, process in started.items():
+        out, err = process.communicate(timeout=300)
+        assert process.returncode == 0, err[-2000:]
+        results[order] = json.loads(out.strip().splitlines()[-1])
+    return results
 
 
 def test_the_pipeline_does_not_change_the_callers_torch_threads(probes):

@@ -316,6 +316,14 @@ def _gate(min_confidence: str | None) -> dict:
     return {"min_confidence": None if value == "none" else value}
 
 
+_workers_option = click.option(
+    "--workers",
+    default=None,
+    type=click.IntRange(min=1),
+    help="Local processes; 1 trains in this process [default: all cores].",
+)
+
+
 def _trainer_gate(value: str | None) -> float | str | None:
     """The experiment's ``--min-confidence``: none given is no gate (the committed grids)."""
     return None if value is None else _probability_or(value, "calibrated")
@@ -1107,7 +1115,7 @@ def _load_average() -> str:
 @click.option(
     "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
 )
-@click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
+@_workers_option
 @click.option(
     "--batch-size",
     default=64,
@@ -1286,7 +1294,7 @@ def experiment_command(
 @click.option(
     "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
 )
-@click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
+@_workers_option
 @click.option(
     "--batch-size",
     default=64,
@@ -1400,7 +1408,7 @@ def experiment_sweep_command(
 @click.option(
     "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
 )
-@click.option("--workers", default=None, type=int, help="Local processes [default: all cores].")
+@_workers_option
 @click.option(
     "--batch-size",
     default=64,

@@ -594,6 +594,20 @@ def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
 # --- backends --------------------------------------------------------------------------------
 
 
+class _Progress:
+    """The queue interface ``train_batch`` reports to, calling back at once (one process)."""
+
+    def __init__(self, on_episodes: Callable[[int], None]) -> None:
+        self.put = on_episodes
+
+
+def _run_in_process(jobs: list[BatchJob], on_records: Callable, on_episodes: Callable) -> None:
+    """One worker: the batches one after another in this process. Starting a pool costs
+    each spawned process the imports of torch and the project (seconds), for nothing."""
+    for job in jobs:
+        on_records(train_batch(job, _Progress(on_episodes)))
+
+
 def _run_local(
     jobs: list[BatchJob], workers: int, on_records: Callable, on_episodes: Callable
 ) -> None:
@@ -766,7 +780,9 @@ def run_experiment(
             BatchJob(base, batch, [key_of[s] for s in batch], source, code)
             for batch in split_batches([s for s, _ in todo], batch_size, workers)
         ]
-        if backend == "local":
+        if backend == "local" and workers == 1:
+            _run_in_process(jobs, on_records, on_episodes)
+        elif backend == "local":
             _run_local(jobs, workers, on_records, on_episodes)
         else:
             _run_ray(jobs, address, on_records, on_episodes)
