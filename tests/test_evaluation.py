@@ -92,18 +92,23 @@ def gated(score: float | None, confidence: float | None, threshold: float = 0.5)
     return Feedback("t", score, reward, confidence, reason, "a", "s", 0.1, 0.01, 0.11)
 
 
-def test_harm_rates_count_wrong_signs_and_abstentions_over_all_clips(tmp_path):
-    clips = [
-        Clip(tmp_path / str(i), "x", label, "v", "clean")
-        for i, label in enumerate([1, 1, -1, -1, 1])
-    ]
-    feedbacks = [
+def five_gated_feedbacks():
+    """(reward, confidence) of five clips, shared by the harm-rate and risk-coverage tests."""
+    return [
         gated(0.8, 0.9),
         gated(-0.3, 0.4),
         gated(0.5, 0.7),
         gated(None, None),
         gated(0.6, None),
     ]
+
+
+def test_harm_rates_count_wrong_signs_and_abstentions_over_all_clips(tmp_path):
+    clips = [
+        Clip(tmp_path / str(i), "x", label, "v", "clean")
+        for i, label in enumerate([1, 1, -1, -1, 1])
+    ]
+    feedbacks = five_gated_feedbacks()
     result = evaluation.summarize(clips, feedbacks, {"x": 0.5})
     assert result["correct_sign_rate"] == pytest.approx(2 / 5)  # clips 0 and 4
     assert result["wrong_sign_rate"] == pytest.approx(1 / 5)  # clip 2 answered wrongly
@@ -116,13 +121,7 @@ def test_harm_rates_count_wrong_signs_and_abstentions_over_all_clips(tmp_path):
 
 def test_risk_coverage_moves_the_threshold_over_every_heard_clip(tmp_path):
     labels = [1, 1, -1, -1, 1]
-    feedbacks = [
-        gated(0.8, 0.9),
-        gated(-0.3, 0.4),
-        gated(0.5, 0.7),
-        gated(None, None),
-        gated(0.6, None),
-    ]
+    feedbacks = five_gated_feedbacks()
     curve = {round(p["threshold"], 2): p for p in evaluation.risk_coverage(feedbacks, labels)}
     # at 0 every heard clip answers, the withheld one (confidence 0.4, wrong sign) included
     assert curve[0.0] == {"threshold": 0.0, "coverage": 4 / 5, "wrong_sign_rate": 2 / 5}

@@ -447,6 +447,13 @@ def plot_risk_coverage(
     axes.set_ylabel("wrong-sign rate (% of all clips)")
     axes.set_xlim(0, 1.02)
     axes.set_ylim(bottom=0)
+    return _save_plot(figure, axes, title, path)
+
+
+def _save_plot(figure: Any, axes: Any, title: str, path: str | os.PathLike) -> Path:
+    """Title, grid and legend as every evaluation plot has them; write the PNG, free it."""
+    import matplotlib.pyplot as plt
+
     axes.set_title(title, fontsize=9)
     axes.grid(alpha=0.3)
     axes.legend(fontsize=7)
@@ -482,12 +489,4 @@ def plot_reliability(
     axes.set_ylabel("share of clips whose sign was right")
     axes.set_xlim(0, 1)
     axes.set_ylim(0, 1.02)
-    axes.set_title(title, fontsize=9)
-    axes.grid(alpha=0.3)
-    axes.legend(fontsize=7)
-    figure.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=120)
-    plt.close(figure)
-    return out
+    return _save_plot(figure, axes, title, path)
