@@ -13,17 +13,25 @@ VR=${VOICEREWARD:-voicereward}
 WORKERS=${WORKERS:-2}
 RESULTS=${RESULTS:-eval/results}
 
-$VR experiment sweep --out "$RESULTS/difficulty-sweep" --workers "$WORKERS"
-
 # The chosen condition, only from a complete sweep (10 runs in every cell of the condition).
-read -r N S < <(python3 - "$RESULTS/difficulty-sweep/sweep.json" <<'PY'
+chosen() {
+    python3 - "$RESULTS/difficulty-sweep/sweep.json" <<'PY'
 import json, sys
-chosen = json.load(open(sys.argv[1]))["paper_matched"]
+try:
+    chosen = json.load(open(sys.argv[1]))["paper_matched"]
+except FileNotFoundError:
+    chosen = None
 if chosen is None or chosen["runs"] < 10:
-    sys.exit(f"the sweep is not complete (chosen: {chosen}); rerun this script")
+    sys.exit(f"the sweep is not complete (chosen: {chosen})")
 print(chosen["nuisance"], chosen["eval_split"])
 PY
-)
+}
+
+# A complete sweep is not rerun (that would only rewrite its report's timing line).
+if ! chosen > /dev/null 2>&1; then
+    $VR experiment sweep --out "$RESULTS/difficulty-sweep" --workers "$WORKERS"
+fi
+read -r N S < <(chosen)
 echo "paper-matched condition: nuisance $N, judged on $S"
 
 $VR experiment --nuisance "$N" --eval-split "$S" --out "$RESULTS/paper-matched" \

@@ -72,9 +72,16 @@ def test_the_committed_calibrator_records_what_it_was_fitted_for(committed):
     assert committed.asr_engine.startswith("whisper:") and committed.sentiment_model
     assert 0.0 <= committed.min_confidence <= 1.0
     splits = committed.metadata["splits"]
+    # espeak-ng voices: one split each; the fit's neural voice speaks other phrases in
+    # validation; the held-out family is in neither
     voices = [set(splits[name]["voices"]) for name in ("fit", "validation", "test")]
-    assert not (voices[0] & voices[1]) and not (voices[2] & (voices[0] | voices[1]))
-    assert set(committed.metadata["ece"]) >= {"validation", "test_neural"}
+    test_only = voices[2] - {calibration_fit.SEEN_NEURAL_VOICE}
+    assert not (voices[0] & voices[1]) and not test_only & (voices[0] | voices[1])
+    neural = {splits[name]["neural_voice"] for name in ("fit", "validation")}
+    assert neural == {calibration_fit.SEEN_NEURAL_VOICE}
+    assert splits["fit"]["neural_phrases"] != splits["validation"]["neural_phrases"]
+    assert not set(splits["test"]["held_out_family"]) & (voices[0] | voices[1] | neural)
+    assert set(committed.metadata["ece"]) >= {"validation_neural", "test_heldout_family"}
 
 
 def test_save_and_load_round_trip(tmp_path, committed):
@@ -140,6 +147,29 @@ def test_the_threshold_is_the_lowest_that_meets_every_wrong_sign_limit():
     ]
     confidences = [0.4] + [0.9] * 9 + [0.2] + [0.8] * 9
     assert calibration_fit.choose_threshold(records, confidences) == pytest.approx(0.41)
+
+
+def test_the_threshold_is_chosen_on_the_neural_validation_clips_and_no_fit_clip_is_reported():
+    seen, other = calibration_fit.SEEN_NEURAL_VOICE, "piper:joe"
+    espeak_validation = calibration_fit.VALIDATION_VOICES[0]
+    records = [
+        {"split": split, "voice": voice}
+        for split, voice in (
+            ("fit", seen),
+            ("fit", calibration_fit.FIT_VOICES[0]),
+            ("validation", seen),
+            ("validation", espeak_validation),
+            ("test", seen),
+            ("test", other),
+            ("test", calibration_fit.TEST_ESPEAK_VOICES[0]),
+        )
+    ]
+    groups = calibration_fit.report_groups(records, held_out_family=(other,))
+    assert groups[calibration_fit.THRESHOLD_GROUP] == [{"split": "validation", "voice": seen}]
+    assert groups["test_heldout_family"] == [{"split": "test", "voice": other}]
+    assert groups["validation_espeak"] == [{"split": "validation", "voice": espeak_validation}]
+    reported = [r for members in groups.values() for r in members]
+    assert len(reported) == 5 and not [r for r in reported if r["split"] == "fit"]
 
 
 def test_the_calibration_phrases_are_in_no_other_list():

@@ -130,7 +130,7 @@ class Calibrator:
     :param signals: signal names, in coefficient order.
     :param mean, scale: the standardisation of each signal (from the fitting clips).
     :param coefficients, intercept: the logistic regression on standardised signals.
-    :param min_confidence: the threshold chosen on the validation voices (the default gate).
+    :param min_confidence: the threshold chosen on the validation clips (the default gate).
     :param asr_engine, sentiment_model: the component names it was fitted for.
     :param metadata: everything else recorded at fitting (splits, figures, command).
     """

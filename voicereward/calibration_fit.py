@@ -1,18 +1,23 @@
 """``voicereward calibrate``: fit the calibrated confidence on synthesized clips, voices held out.
 
-Three splits, each with its own voices, so that no figure is measured on a voice the
-calibrator or its threshold saw:
+Three splits, so that no figure is measured on a clip the calibrator or its threshold saw:
 
 - **fit** (the logistic regression): :data:`FIT_VOICES` (espeak-ng) speaking the
-  :data:`TRAINING_PHRASES` (the 100 dataset phrases and ``corpora/calibration_phrases.csv``,
-  feedback phrases written for this and found in no other list), clean and at 10 dB;
+  :func:`training_phrases` (the 100 dataset phrases and ``corpora/calibration_phrases.csv``,
+  feedback phrases written for this and found in no other list), clean and at 10 dB; and the
+  neural voice :data:`SEEN_NEURAL_VOICE` speaking the even-numbered half of those phrases;
 - **validation** (the default ``min_confidence``): :data:`VALIDATION_VOICES` (other espeak-ng
-  voices), the same phrases and conditions; the threshold is the lowest one at which every
-  condition meets its wrong-sign limit (:data:`TARGETS`), i.e. the most coverage those
-  limits allow;
+  voices) speaking the same phrases, and :data:`SEEN_NEURAL_VOICE` speaking the other half.
+  The threshold is the lowest one at which every condition of the *neural* validation clips
+  meets its wrong-sign limit (:data:`TARGETS`), i.e. the most coverage those limits allow:
+  the gate is for people, and the neural voice is the nearest to a person's speech that
+  ships here (espeak-ng's formant voices mishear two to three times as often; their
+  validation figures are reported beside it);
 - **test** (reported only): the held-out phrases (``corpora/heldout_feedback.csv``, labelled
-  ones) spoken by voices used nowhere else: :data:`TEST_ESPEAK_VOICES` and the neural voice
-  family (:func:`voicereward.tts.neural_voices`), each family reported on its own.
+  ones) spoken by :data:`TEST_ESPEAK_VOICES` (used nowhere else), by the neural voice of the
+  fit (its phrases held out) and by the neural voice family held out of fitting and
+  validation altogether (``piper:joe``, when the ``piper`` extra is installed), each reported
+  on its own.
 
 Recognition is the slow part and does not depend on the sentiment model, so transcripts are
 cached per clip (under the cache folder, by the clip's samples and the engine's name and
@@ -52,6 +57,8 @@ from voicereward.corpora import CORPORA_DIR, load_dataset
 FIT_VOICES: tuple[str, ...] = tts.DEFAULT_VOICES
 VALIDATION_VOICES: tuple[str, ...] = tts.EXTRA_VOICES
 TEST_ESPEAK_VOICES: tuple[str, ...] = ("en-us+m7", "en-gb-x-gbclan+f1")
+SEEN_NEURAL_VOICE = tts.HIBARI_VOICE
+"""The neural voice in fit (even-numbered training phrases) and validation (odd-numbered)."""
 SNRS_DB: tuple[float | None, ...] = (None, 10.0)
 CALIBRATION_PHRASES_PATH = CORPORA_DIR / "calibration_phrases.csv"
 HELDOUT_PATH = CORPORA_DIR / "heldout_feedback.csv"
@@ -59,6 +66,15 @@ HELDOUT_PATH = CORPORA_DIR / "heldout_feedback.csv"
 TARGETS = {"clean": (0.03, 0.90), "snr10": (0.06, 0.60)}
 """Per condition: (largest wrong-sign rate, smallest coverage) of the issue's targets. The
 threshold is chosen to meet the wrong-sign limits; the coverage is then reported."""
+
+GROUP_LABELS = {
+    "validation_espeak": "validation, espeak-ng",
+    "validation_neural": f"validation, {SEEN_NEURAL_VOICE} (other phrases)",
+    "test_espeak": "test, unseen espeak-ng",
+    "test_neural": f"test, {SEEN_NEURAL_VOICE}",
+    "test_heldout_family": "test, held-out neural family",
+}
+"""How the plots name the report's groups (all on clips not used for fitting)."""
 
 L2 = 1.0
 """Ridge penalty of the logistic regression (on standardised signals)."""
@@ -173,6 +189,26 @@ def run_split(
     return records
 
 
+THRESHOLD_GROUP = "validation_neural"
+"""The report group whose clips choose ``min_confidence``."""
+
+
+def report_groups(records: Sequence[dict], held_out_family: Sequence[str]) -> dict[str, list]:
+    """The clips not used for fitting, by split and voice family (the report's groups); the
+    fit's clips are in none of them."""
+
+    def family(split: str, voices: Sequence[str]) -> list[dict]:
+        return [r for r in records if r["split"] == split and r["voice"] in voices]
+
+    return {
+        "validation_espeak": family("validation", VALIDATION_VOICES),
+        THRESHOLD_GROUP: family("validation", (SEEN_NEURAL_VOICE,)),
+        "test_espeak": family("test", TEST_ESPEAK_VOICES),
+        "test_neural": family("test", (SEEN_NEURAL_VOICE,)),
+        "test_heldout_family": family("test", held_out_family),
+    }
+
+
 def _matrix(records: Sequence[dict], signals: Sequence[str]) -> np.ndarray:
     return np.array([[r["signals"][name] for name in signals] for r in records], dtype=np.float64)
 
@@ -283,10 +319,14 @@ def fit(
     transcriber = CachedTranscriber(engine, cache if use_cache else None)
     feedback = VoiceFeedback(transcriber, sentiment, min_confidence=None, calibrator=None)
     neural = tts.neural_voices()
+    held_out_family = tuple(v for v in neural if v != SEEN_NEURAL_VOICE)
     heldout = read_phrases(HELDOUT_PATH)
+    training = training_phrases()
     plan = [
-        ("fit", training_phrases(), FIT_VOICES, True),
-        ("validation", training_phrases(), VALIDATION_VOICES, True),
+        ("fit", training, FIT_VOICES, True),
+        ("fit", training[0::2], (SEEN_NEURAL_VOICE,), False),
+        ("validation", training, VALIDATION_VOICES, True),
+        ("validation", training[1::2], (SEEN_NEURAL_VOICE,), False),
         ("test", heldout, neural, False),
         ("test", heldout, TEST_ESPEAK_VOICES, True),
     ]
@@ -302,11 +342,7 @@ def fit(
             say(f"{split}: {len(phrases)} phrases, voices {', '.join(voices)}")
             folder = Path(scratch) / f"{split}-{len(records)}"
             records += run_split(feedback, phrases, voices, folder, split, rotate, on_clips)
-    split_of = defaultdict(list)
-    for r in records:
-        split_of[r["split"]].append(r)
-
-    fitting = [r for r in split_of["fit"] if r["heard"]]
+    fitting = [r for r in records if r["split"] == "fit" and r["heard"]]
     x = _matrix(fitting, SIGNALS)
     mean, scale = x.mean(axis=0), x.std(axis=0)
     scale[scale < 1e-6] = 1.0
@@ -327,17 +363,10 @@ def fit(
     def confidences(rs):
         return [model.probability(r["signals"]) if r["heard"] else None for r in rs]
 
-    threshold = choose_threshold(split_of["validation"], confidences(split_of["validation"]))
-    families = {
-        "test_espeak": [r for r in split_of["test"] if r["voice"] in TEST_ESPEAK_VOICES],
-        "test_neural": [r for r in split_of["test"] if r["voice"] in neural],
-    }
-    reports = {
-        "validation": _report(
-            split_of["validation"], confidences(split_of["validation"]), threshold
-        ),
-        **{name: _report(rs, confidences(rs), threshold) for name, rs in families.items()},
-    }
+    groups = report_groups(records, held_out_family)
+    validation = groups[THRESHOLD_GROUP]
+    threshold = choose_threshold(validation, confidences(validation))
+    reports = {name: _report(rs, confidences(rs), threshold) for name, rs in groups.items() if rs}
     metadata = {
         "created_by": "voicereward calibrate (voicereward.calibration_fit.fit)",
         "seconds": round(time.perf_counter() - started, 1),
@@ -346,21 +375,27 @@ def fit(
             "fit": {
                 "voices": list(FIT_VOICES),
                 "phrases": "dataset + calibration_phrases.csv",
+                "neural_voice": SEEN_NEURAL_VOICE,
+                "neural_phrases": "the even-numbered half of the same",
                 "clips_heard": len(fitting),
             },
             "validation": {
                 "voices": list(VALIDATION_VOICES),
                 "phrases": "dataset + calibration_phrases.csv",
-                "use": "min_confidence",
+                "neural_voice": SEEN_NEURAL_VOICE,
+                "neural_phrases": "the odd-numbered half of the same",
+                "use": "min_confidence, on the neural voice's clips",
             },
             "test": {
                 "voices": list(TEST_ESPEAK_VOICES + neural),
+                "held_out_family": list(held_out_family),
                 "phrases": "heldout_feedback.csv (labelled)",
                 "use": "reported only",
             },
             "conditions": [tts.condition_name(s) for s in SNRS_DB],
         },
-        "threshold_rule": "lowest threshold meeting every validation condition's wrong-sign limit",
+        "threshold_rule": "lowest threshold meeting the wrong-sign limit in every condition of "
+        "the neural validation clips",
         "targets": {
             k: {"max_wrong_sign_rate": v[0], "min_coverage": v[1]} for k, v in TARGETS.items()
         },
@@ -371,12 +406,13 @@ def fit(
     path = model.save(out or calibration.CALIBRATOR_PATH)
     say(f"wrote {path}: min_confidence {threshold:.2f}")
     if results_dir is not None:
-        _write_results(Path(results_dir), model, reports, records, confidences)
+        _write_results(Path(results_dir), model, reports, groups, confidences)
     return metadata
 
 
-def _write_results(folder: Path, model: Calibrator, reports, records, confidences) -> None:
-    """report.json, reliability.png and risk_coverage.png of the held-out splits."""
+def _write_results(folder: Path, model: Calibrator, reports, groups, confidences) -> None:
+    """report.json, reliability.png and risk_coverage.png of the clips not used for fitting
+    (``groups``: report name -> its records)."""
     from voicereward.files import write_atomic
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -384,29 +420,24 @@ def _write_results(folder: Path, model: Calibrator, reports, records, confidence
         folder / "report.json",
         json.dumps({"calibrator": model.to_dict(), "reports": reports}, indent=1) + "\n",
     )
-    groups, curves = {}, {}
-    for split, label in (("validation", "validation (espeak)"), ("test", "test")):
-        chosen = [r for r in records if r["split"] == split]
-        for family, members in (
-            ("espeak", [r for r in chosen if ":" not in r["voice"]]),
-            ("neural", [r for r in chosen if ":" in r["voice"]]),
-        ):
-            if not members:
-                continue
-            name = f"{label} {family}" if split == "test" else label
-            ps = confidences(members)
-            heard = [(r, p) for r, p in zip(members, ps, strict=True) if r["heard"]]
-            groups[name] = reliability_bins([p for _, p in heard], [r["right"] for r, _ in heard])
-            for condition in ("clean", "snr10"):
-                subset = [
-                    (r, p) for r, p in zip(members, ps, strict=True) if r["condition"] == condition
-                ]
-                stand_ins = [_AsFeedback(r, p) for r, p in subset]
-                curves[f"{name}, {condition}"] = evaluation.risk_coverage(
-                    stand_ins, [r["label"] for r, _ in subset]
-                )
+    bins, curves = {}, {}
+    for name, members in groups.items():
+        if not members:
+            continue
+        label = GROUP_LABELS.get(name, name)
+        ps = confidences(members)
+        heard = [(r, p) for r, p in zip(members, ps, strict=True) if r["heard"]]
+        bins[label] = reliability_bins([p for _, p in heard], [r["right"] for r, _ in heard])
+        for condition in ("clean", "snr10"):
+            subset = [
+                (r, p) for r, p in zip(members, ps, strict=True) if r["condition"] == condition
+            ]
+            stand_ins = [_AsFeedback(r, p) for r, p in subset]
+            curves[f"{label}, {condition}"] = evaluation.risk_coverage(
+                stand_ins, [r["label"] for r, _ in subset]
+            )
     evaluation.plot_reliability(
-        groups, folder / "reliability.png", "reliability on voices not used for fitting"
+        bins, folder / "reliability.png", "reliability on clips not used for fitting"
     )
     evaluation.plot_risk_coverage(
         curves, folder / "risk_coverage.png", marks={c: v for c, v in TARGETS.items()}

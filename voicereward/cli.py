@@ -826,8 +826,9 @@ def calibrate_command(
 ) -> None:
     """Fit the calibrated confidence and choose the default min_confidence (minutes).
 
-    Fit voices, validation voices (the threshold) and test voices (reported) are disjoint;
-    see voicereward.calibration_fit.
+    No clip is in two splits: espeak-ng voices are each in one of fit, validation (the
+    threshold, with the neural voice's other half of the phrases) and test; the test phrases
+    and one neural voice family are held out of both; see voicereward.calibration_fit.
     """
     from voicereward import calibration_fit
 
@@ -846,7 +847,7 @@ def calibrate_command(
                 "" if target is None else ("  target met" if target["met"] else "  target missed")
             )
             click.echo(
-                f"{split:<12} {condition:<7} coverage {gated['coverage']:6.1%}  wrong sign "
+                f"{split:<19} {condition:<7} coverage {gated['coverage']:6.1%}  wrong sign "
                 f"{gated['wrong_sign_rate']:5.1%} (always answering: "
                 f"{figures['always_answer']['wrong_sign_rate']:5.1%}){verdict}"
             )
