@@ -255,9 +255,10 @@ def _grouped(records, confidences, key: Callable[[dict], str]):
     return groups
 
 
-def _report(records, confidences, threshold) -> dict[str, Any]:
-    """Figures of one split: always answering, and at the threshold; per condition, per
-    voice and condition; ECE over the heard clips."""
+def _report(records, confidences, threshold, strict_threshold) -> dict[str, Any]:
+    """Figures of one group: always answering, at the threshold and at ``strict_threshold``
+    (``strict``: the one the espeak-ng validation clips would choose, for users who want
+    fewer wrong signs); per condition, per voice and condition; ECE over the heard clips."""
     heard = [(r, p) for r, p in zip(records, confidences, strict=True) if r["heard"]]
     out: dict[str, Any] = {
         "ece": expected_calibration_error([p for _, p in heard], [r["right"] for r, _ in heard])
@@ -273,6 +274,9 @@ def _report(records, confidences, threshold) -> dict[str, Any]:
             group: {
                 "always_answer": gate_figures([r for r, _ in pairs], [p for _, p in pairs], None),
                 "gated": gate_figures([r for r, _ in pairs], [p for _, p in pairs], threshold),
+                "strict": gate_figures(
+                    [r for r, _ in pairs], [p for _, p in pairs], strict_threshold
+                ),
             }
             for group, pairs in sorted(_grouped(records, confidences, key).items())
         }
@@ -366,7 +370,13 @@ def fit(
     groups = report_groups(records, held_out_family)
     validation = groups[THRESHOLD_GROUP]
     threshold = choose_threshold(validation, confidences(validation))
-    reports = {name: _report(rs, confidences(rs), threshold) for name, rs in groups.items() if rs}
+    espeak = groups["validation_espeak"]
+    strict_threshold = choose_threshold(espeak, confidences(espeak))
+    reports = {
+        name: _report(rs, confidences(rs), threshold, strict_threshold)
+        for name, rs in groups.items()
+        if rs
+    }
     metadata = {
         "created_by": "voicereward calibrate (voicereward.calibration_fit.fit)",
         "seconds": round(time.perf_counter() - started, 1),
@@ -396,6 +406,8 @@ def fit(
         },
         "threshold_rule": "lowest threshold meeting the wrong-sign limit in every condition of "
         "the neural validation clips",
+        "strict_threshold": strict_threshold,
+        "strict_threshold_rule": "the same on the espeak-ng validation clips (reported only)",
         "targets": {
             k: {"max_wrong_sign_rate": v[0], "min_coverage": v[1]} for k, v in TARGETS.items()
         },

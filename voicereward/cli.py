@@ -852,6 +852,10 @@ def calibrate_command(
                 f"{figures['always_answer']['wrong_sign_rate']:5.1%}){verdict}"
             )
     click.echo(f"ECE: {', '.join(f'{k} {v:.3f}' for k, v in meta['ece'].items() if v is not None)}")
+    click.echo(
+        f"stricter threshold (the espeak-ng validation clips' choice): "
+        f"{meta['strict_threshold']:.2f}; its figures are under 'strict' in report.json"
+    )
 
 
 # --- live (voicereward.live) -------------------------------------------------------------
