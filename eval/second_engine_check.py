@@ -9,7 +9,8 @@ wrong-sign rate at the default and the strict threshold, and PocketSphinx's time
 Writes the two calibrators under ``--out`` (never the committed one).
 
 Run: ``python eval/second_engine_check.py [--out /tmp/second-engine]`` (about twice the time
-of a cached ``voicereward calibrate``). Result of 2026-12-16: ``eval/results/calibration/README.md``.
+of a cached ``voicereward calibrate``). Result of 2026-12-16:
+``eval/results/calibration/README.md``.
 """
 
 from __future__ import annotations
