@@ -49,3 +49,24 @@ def test_wrong_sign_feedbacks_are_counted_per_trainer_and_runs_are_reused(tmp_pa
     text = report.read_text()
     assert "| always flipped | adam |" in text and "| 16 |" in text
     assert len(list((tmp_path / "out" / "runs").glob("*.json"))) == 6
+
+
+def test_a_partly_run_comparison_reports_the_trainers_not_run_yet(tmp_path, monkeypatch):
+    monkeypatch.setenv("VOICEREWARD_CACHE", str(tmp_path / "empty-cache"))
+    conditions = (*CONDITIONS, TrainerCondition("voice, 10 dB", "voice", snr_db=10.0))
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        run_feedback_errors(
+            store, TINY, CONDITIONS, runs=2, episodes=8, optimizers=("adam",), workers=1
+        )
+        # the voice trainer's clips were never computed, so none of its runs can be stored
+        records, _ = run_feedback_errors(
+            store, TINY, conditions, runs=2, episodes=8, optimizers=("adam",), compute=False
+        )
+    assert {k: len(v) for k, v in records.items()} == {
+        BASELINE: 2,
+        "oracle": 2,
+        "always flipped": 2,
+        "voice, 10 dB": 0,
+    }
+    text = write_feedback_errors_report(records, tmp_path / "out", {}, missing=2).read_text()
+    assert "**not run yet**: voice, 10 dB" in text and "(**2 missing**)" in text

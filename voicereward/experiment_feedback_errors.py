@@ -27,6 +27,7 @@ from voicereward.dqn import DQNConfig
 from voicereward.experiment_report import consec_vs_baseline, wilson_interval
 from voicereward.experiment_store import ResultStore, RunRecord
 from voicereward.experiments import (
+    ClipsNotCached,
     FeedbackSource,
     build_feedback_source,
     grid_keys,
@@ -103,6 +104,8 @@ def run_feedback_errors(
 ) -> tuple[dict[str, list[RunRecord]], int]:
     """Train (or, with ``compute=False``, only read) the baseline and each trainer's
     Consec-VF runs; return each condition's stored records and how many runs were trained.
+    Reading only, a voice trainer whose clips were never computed has no stored runs (an
+    empty list), so a partly run comparison still gives a report.
 
     :param on_condition: called with a condition's name before it runs (progress)
     """
@@ -115,7 +118,13 @@ def run_feedback_errors(
     for name, specs, condition in plans:
         if on_condition is not None:
             on_condition(name)
-        source = build_feedback_source("oracle") if condition is None else condition.source(compute)
+        try:
+            source = (
+                build_feedback_source("oracle") if condition is None else condition.source(compute)
+            )
+        except ClipsNotCached:
+            records[name] = []  # its runs are keyed by clip values never computed
+            continue
         if compute:
             result = run_experiment(
                 specs,
@@ -216,6 +225,11 @@ def write_feedback_errors_report(
         *[f"- {k}: {v}" for k, v in context.items()],
         f"- runs in this report: {sum(len(r) for r in records.values())}"
         + (f" (**{missing} missing**)" if missing else ""),
+        *(
+            [f"- **not run yet**: {', '.join(name for name, r in records.items() if not r)}"]
+            if any(not r for r in records.values())
+            else []
+        ),
         "",
         *table,
         "",

@@ -87,6 +87,11 @@ PIPELINE_SOURCES = ("reward.py", "sentiment.py", "tts.py", "audio.py", "vad.py",
 # --- the grid --------------------------------------------------------------------------------
 
 
+class ClipsNotCached(UserError):
+    """A voice trainer's clips were asked for without computing them (``--report-only``),
+    and some are not in the cache: no run of that trainer can be in the store either."""
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of the grid.
@@ -452,7 +457,7 @@ def _clip_values(
     wanted = [f"{voice}\t{text}" for voice in config["voices"] for text, _ in phrases]
     missing = [key for key in wanted if key not in values]
     if missing and not compute:
-        raise UserError(
+        raise ClipsNotCached(
             f"{len(missing)} voice clips are not in the cache {cache_path}; "
             "run the experiment without --report-only to compute them"
         )
