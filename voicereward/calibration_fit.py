@@ -234,13 +234,10 @@ def gate_figures(
 def choose_threshold(records: Sequence[dict], confidences: Sequence[float | None]) -> float:
     """The lowest threshold (0.00-1.00 in steps of 0.01) at which every condition of
     :data:`TARGETS` meets its wrong-sign limit on ``records``."""
-    by_condition = defaultdict(list)
-    for r, p in zip(records, confidences, strict=True):
-        by_condition[r["condition"]].append((r, p))
+    by_condition = _grouped(records, confidences, lambda r: r["condition"])
     for t in evaluation.THRESHOLDS:
         if all(
-            gate_figures([r for r, _ in pairs], [p for _, p in pairs], t)["wrong_sign_rate"]
-            <= TARGETS[condition][0]
+            gate_figures(*pairs, t)["wrong_sign_rate"] <= TARGETS[condition][0]
             for condition, pairs in by_condition.items()
             if condition in TARGETS
         ):
@@ -248,10 +245,14 @@ def choose_threshold(records: Sequence[dict], confidences: Sequence[float | None
     return 1.0
 
 
-def _grouped(records, confidences, key: Callable[[dict], str]):
-    groups = defaultdict(list)
+def _grouped(
+    records, confidences, key: Callable[[dict], str]
+) -> dict[str, tuple[list[dict], list[float | None]]]:
+    """``{key: (records, their confidences)}``, ready for :func:`gate_figures`."""
+    groups: dict[str, tuple[list, list]] = defaultdict(lambda: ([], []))
     for r, p in zip(records, confidences, strict=True):
-        groups[key(r)].append((r, p))
+        groups[key(r)][0].append(r)
+        groups[key(r)][1].append(p)
     return groups
 
 
@@ -272,11 +273,9 @@ def _report(records, confidences, threshold, strict_threshold) -> dict[str, Any]
     ):
         out[name] = {
             group: {
-                "always_answer": gate_figures([r for r, _ in pairs], [p for _, p in pairs], None),
-                "gated": gate_figures([r for r, _ in pairs], [p for _, p in pairs], threshold),
-                "strict": gate_figures(
-                    [r for r, _ in pairs], [p for _, p in pairs], strict_threshold
-                ),
+                "always_answer": gate_figures(*pairs, None),
+                "gated": gate_figures(*pairs, threshold),
+                "strict": gate_figures(*pairs, strict_threshold),
             }
             for group, pairs in sorted(_grouped(records, confidences, key).items())
         }
