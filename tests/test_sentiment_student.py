@@ -29,6 +29,21 @@ def test_no_evaluation_text_reaches_training(examples):
         assert not any(f" {phrase} " in padded for phrase in multiword), example.text
 
 
+def test_development_lists_are_disjoint_from_evaluation_and_not_trained_on(examples):
+    evaluation = sentiment_train.Exclusions.of_all(
+        *([t.text for t in texts] for texts in student.evaluation_lists().values())
+    )
+    development = student.development_lists()
+    assert set(development) == {"dev", "dev2"} and len(development["dev2"]) >= 150
+    texts = [t.text for dev in development.values() for t in dev]
+    exact = {normalize(t.text) for texts in student.evaluation_lists().values() for t in texts}
+    assert not exact & {normalize(t) for t in texts}
+    # The second list was filtered by the training rule too: no evaluation phrase inside.
+    assert not [t.text for t in development["dev2"] if evaluation.excludes(t.text)]
+    trained = {e.text for e in examples}
+    assert not trained & {normalize(t) for t in texts}
+
+
 def test_the_generator_would_produce_evaluation_texts_without_the_exclusion():
     # The premise of the test above: the exclusion really removes something.
     excluded = utterances.generate(student.student_exclusions().excludes).excluded
@@ -76,6 +91,7 @@ def test_metadata_describes_the_committed_weights():
     meta = json.loads(STUDENT_PATH.with_suffix(".json").read_text())
     assert meta["weights_path"] == STUDENT_PATH.name
     assert meta["hyperparameters"]["trained_layers"] == student.TRAINED_LAYERS
+    assert meta["hyperparameters"]["member_seeds"] == list(student.MEMBER_SEEDS)
     stats = student.training_examples(meta["hyperparameters"]["seed"])[1]
     assert meta["training_set"]["utterances"] == stats["utterances"]
     assert meta["training_set"]["counts"] == stats["counts"]
@@ -126,6 +142,22 @@ def test_teacher_labels_are_written_resumably(tmp_path):
     assert teacher.calls == [["good job", "bad"], ["too far"]]
     labels = student.read_teacher_labels(path)
     assert labels == {t: [0.2, 0.3, 0.5] for t in ("good job", "bad", "too far")}
+
+
+def test_the_weights_are_the_average_of_the_member_fine_tunes(tmp_path):
+    import torch
+    from safetensors.torch import load_file
+
+    def weights(seeds):
+        out = tmp_path / f"m{'-'.join(map(str, seeds))}.safetensors"
+        student.train(out=out, teacher_labels=None, epochs=1, max_examples=32, member_seeds=seeds)
+        return {k: v.float() for k, v in load_file(str(out)).items()}
+
+    first, second, soup = weights((0,)), weights((1,)), weights((0, 1))
+    assert set(soup) == set(first) and any(k.startswith("layer.") for k in soup)
+    assert any((first[k] - second[k]).abs().max() > 1e-3 for k in soup)  # members differ
+    for key in soup:  # float16 files: equal to rounding
+        assert torch.allclose(soup[key], (first[key] + second[key]) / 2, rtol=2e-3, atol=2e-3)
 
 
 def test_training_is_deterministic_and_writes_weights_and_metadata(tmp_path):

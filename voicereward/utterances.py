@@ -599,6 +599,103 @@ REQUEST_SLOTS = {
     "thing": ("cable", "camera", "door", "rug", "light"),
     "manner": MANNERS,
 }
+# Third round, revised against the second development list (corpora/sentiment_dev2.csv).
+# Corrections that ask to level the table: they say it is not level, so criticism.
+LEVELLING = (
+    "straighten it",
+    "straighten it out",
+    "straighten it up",
+    "level it",
+    "level it off",
+    "even it up",
+    "flatten it",
+    "flatten it out",
+    "fix it",
+    "correct it",
+    "adjust it",
+    "balance it out",
+    "square it up",
+)
+LEVELLING_FRAMES = (
+    "{act}",
+    "{act} please",
+    "{act} a bit",
+    "you need to {act}",
+    "try to {act}",
+    "now {act}",
+    "can you {act}",
+)
+# What did not go wrong, with the table as the subject or without an object: praise.
+NEVER_FAILED = (
+    "it never {failed}",
+    "it never {failed} once",
+    "it did not {fail} once",
+    "it didn't {fail} at all",
+    "you never {failed} once",
+    "you never {failed} at all",
+    "nothing {failed}",
+    "not once did it {fail}",
+)
+# The same verbs affirmed: criticism, so "it" and "never" alone do not decide the sign.
+IT_FAILED = ("it {failed} again", "it {failed}", "it nearly {failed}", "it {failed} twice")
+MORE_POSITIVE_IDIOMS = (
+    "could not ask for better",
+    "i could not ask for more",
+    "could not wish for more",
+    "nothing more to ask for",
+    "hit it out of the park",
+    "home run",
+    "nailed the landing",
+    "like clockwork",
+    "steady as a rock",
+    "rock solid",
+    "on the nose",
+    "on point",
+    "best of the bunch",
+    "cream of the crop",
+    "head and shoulders above",
+    "in fine form",
+    "smooth as silk",
+)
+MORE_NEGATIVE_IDIOMS = (
+    "i wanted more than that",
+    "i asked for more than that",
+    "butterfingers",
+    "all fingers and thumbs",
+    "fell flat",
+    "a flop",
+    "that went pear shaped",
+    "all over the place",
+    "off target",
+    "missed the target",
+    "nowhere near",
+    "a far cry from it",
+    "a dog's dinner",
+    "you made a hash of it",
+    "a right mess",
+    "not even on the map",
+)
+HEDGES_MORE = ("more or less {adj}", "sort of {adj}", "somewhat {adj}", "reasonably {adj}")
+# Remarks about the session, the robot and turns: they judge nothing.
+SESSION_REMARKS = (
+    "it is {whose} turn now",
+    "{whose} turn",
+    "the {device} is {state}",
+    "is the {device} {state}",
+    "please {look} me",
+    "{look} me please",
+    "how long have we been {doing}",
+    "how many {unit} are left",
+    "how many {unit} have we done",
+)
+SESSION_SLOTS = {
+    "whose": ("my", "your", "our", "the robot's"),
+    "device": ("robot", "camera", "motor", "screen", "microphone", "battery"),
+    "state": ("on", "off", "ready", "charging", "plugged in"),
+    "look": ("face", "look at", "follow", "wait for", "listen to"),
+    "doing": ("going", "working", "at this", "carrying it"),
+    "unit": ("rounds", "tries", "episodes", "minutes"),
+}
 FILLERS = ("uh", "um", "hmm", "er")
 
 
@@ -702,6 +799,22 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
     out += [Utterance(t, 0, "neutral") for t in rng.sample(instructions, 60)]
     for pattern in NEUTRAL_REQUESTS:
         filled = sorted(set(_slots(pattern, REQUEST_SLOTS)))
+        out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(8, len(filled)))]
+    # Third round, appended last for the same reason.
+    for pattern in LEVELLING_FRAMES:
+        filled = sorted(set(_slots(pattern, {"act": LEVELLING})))
+        out += [Utterance(t, -1, "correction") for t in rng.sample(filled, min(8, len(filled)))]
+    for frames, label in ((NEVER_FAILED, 1), (IT_FAILED, -1)):
+        for pattern in frames:
+            filled = sorted(set(_slots(pattern, action_slots)))
+            sample = rng.sample(filled, min(8, len(filled)))
+            out += [Utterance(t, label, "action") for t in sample]
+    out += [Utterance(t, 1, "idiom") for t in MORE_POSITIVE_IDIOMS]
+    out += [Utterance(t, -1, "idiom") for t in MORE_NEGATIVE_IDIOMS]
+    out += _frames(HEDGES_MORE, POSITIVE_WORDS[:16], 1, "hedge", rng)
+    out += _frames(HEDGES_MORE, NEGATIVE_WORDS[:12], -1, "hedge", rng)
+    for pattern in SESSION_REMARKS:
+        filled = sorted(set(_slots(pattern, SESSION_SLOTS)))
         out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(8, len(filled)))]
     return out
 
