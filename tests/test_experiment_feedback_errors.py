@@ -49,6 +49,7 @@ def test_wrong_sign_feedbacks_are_counted_per_trainer_and_runs_are_reused(tmp_pa
     text = report.read_text()
     assert "| always flipped | adam |" in text and "| 16 |" in text
     assert len(list((tmp_path / "out" / "runs").glob("*.json"))) == 6
+    assert (tmp_path / "out" / "conditions.png").stat().st_size > 10_000
 
 
 def test_a_partly_run_comparison_reports_the_trainers_not_run_yet(tmp_path, monkeypatch):

@@ -181,13 +181,61 @@ def summarise_conditions(records: dict[str, list[RunRecord]]) -> list[dict[str, 
     return rows
 
 
+def plot_conditions(rows: Sequence[dict[str, Any]], path: Path) -> Path:
+    """Convergence rate (95% Wilson) against the wrong-sign feedbacks per run, one panel per
+    optimizer, one labelled point per trainer; the baseline's rate as a band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    optimizers = list(dict.fromkeys(row["optimizer"] for row in rows))
+    figure, axes = plt.subplots(1, max(1, len(optimizers)), figsize=(11, 4.5), sharey=True)
+    axes = [axes] if len(optimizers) <= 1 else list(axes)
+    for ax, optimizer in zip(axes, optimizers, strict=True):
+        group = [row for row in rows if row["optimizer"] == optimizer and row["runs"]]
+        for index, row in enumerate(group):
+            low, high = row["ci95"]
+            if row["condition"] == BASELINE:
+                ax.axhspan(low, high, color="tab:gray", alpha=0.15, label="baseline, 95% CI")
+                ax.axhline(row["rate"], color="tab:gray", linestyle="--")
+                continue
+            gated = row["none_per_run"] > 0
+            ax.errorbar(
+                row["wrong_sign_per_run"],
+                row["rate"],
+                yerr=[[row["rate"] - low], [high - row["rate"]]],
+                marker="s" if gated else "o",
+                capsize=3,
+                color="tab:green" if gated else "tab:blue",
+            )
+            ax.annotate(  # labels alternate above and below: neighbouring points overlap
+                row["condition"],
+                (row["wrong_sign_per_run"], row["rate"]),
+                fontsize=7,
+                xytext=(4, 5 if index % 2 else -11),
+                textcoords="offset points",
+            )
+        ax.set_title(f"Consec-VF, {optimizer}")
+        ax.set_xlabel("wrong-sign feedbacks per run (of 100 feedback episodes)")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("convergence rate (95% Wilson)")
+    axes[0].legend(loc="lower left", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
 def write_feedback_errors_report(
     records: dict[str, list[RunRecord]],
     out_dir: str | Path,
     context: dict[str, Any],
     missing: int = 0,
 ) -> Path:
-    """Write ``report.md``, ``conditions.json`` and one JSON per run; return the report."""
+    """Write ``report.md``, ``conditions.json``, ``conditions.png`` (:func:`plot_conditions`)
+    and one JSON per run; return the report."""
     out_dir = Path(out_dir)
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     for index, (name, runs) in enumerate(records.items()):
@@ -197,6 +245,7 @@ def write_feedback_errors_report(
             (out_dir / "runs" / file).write_text(json.dumps(payload, indent=1) + "\n")
     rows = summarise_conditions(records)
     (out_dir / "conditions.json").write_text(json.dumps(rows, indent=1) + "\n")
+    plot_conditions(rows, out_dir / "conditions.png")
     table = [
         "| Trainer | optimizer | converged (95% CI) | p vs baseline (one-sided, higher) | "
         "p (one-sided, lower) | feedbacks given per run | wrong sign per run | no feedback "
@@ -235,7 +284,8 @@ def write_feedback_errors_report(
         "",
         "p: Fisher's exact test of the trainer's Consec-VF runs against the baseline runs of "
         "the same optimizer (one-sided each way). Per-run summaries: `runs/` (the condition "
-        "in `condition`, the counts in `summary.feedback_signs`); all rows: `conditions.json`.",
+        "in `condition`, the counts in `summary.feedback_signs`); all rows: `conditions.json`; "
+        "figure (convergence against wrong-sign feedbacks per run): `conditions.png`.",
         "",
     ]
     path = out_dir / "report.md"
