@@ -400,7 +400,12 @@ def sentiment() -> None:
     "package's voicereward/data/sentiment_student.safetensors (or sentiment_head.safetensors).",
 )
 @click.option(
-    "--seed", type=SEED, default=0, show_default=True, help="Seed of generation and fitting."
+    "--seed",
+    type=SEED,
+    default=0,
+    show_default=True,
+    help="Seed of the generated training set (minilm: also of the fit; the student's three "
+    "fine-tunes have their own fixed seeds, whose weights are averaged).",
 )
 @click.option(
     "--signals",
