@@ -726,6 +726,16 @@ def _slots(pattern: str, slots: dict[str, tuple[str, ...]]) -> Iterator[str]:
         yield pattern.format(**dict(zip(names, values, strict=True)))
 
 
+def _sampled(patterns, slots, n: int, label: int, kind: str, rng: random.Random) -> list[Utterance]:
+    """Each pattern filled with every slot combination, then ``n`` of them sampled (all if
+    fewer), so a pattern with many slots does not outweigh the rest."""
+    out = []
+    for pattern in patterns:
+        filled = sorted(set(_slots(pattern, slots)))
+        out += [Utterance(t, label, kind) for t in rng.sample(filled, min(n, len(filled)))]
+    return out
+
+
 def base_utterances(seed: int = 0) -> list[Utterance]:
     """Every template filled (slot combinations of a template are capped by sampling)."""
     rng = random.Random(seed)
@@ -744,9 +754,7 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
         "verb": VERBS,
         "height": HEIGHTS,
     }
-    for pattern in CORRECTIONS:
-        filled = sorted(set(_slots(pattern, correction_slots)))
-        out += [Utterance(t, -1, "correction") for t in rng.sample(filled, min(12, len(filled)))]
+    out += _sampled(CORRECTIONS, correction_slots, 12, -1, "correction", rng)
     out += [Utterance(t, -1, "correction") for t in FIXED_CORRECTIONS]
     out += [Utterance(t, -1, "retry") for t in RETRIES]
     out += _frames(HEDGES_POSITIVE, POSITIVE_WORDS[:16], 1, "hedge", rng)
@@ -762,30 +770,20 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
         "failed": FAILURE_VERBS,
         "succeed": SUCCESS_BASES,
     }
-    for frames, label in ((ACTION_FRAMES_POSITIVE, 1), (ACTION_FRAMES_NEGATIVE, -1)):
-        for pattern in frames:
-            filled = sorted(set(_slots(pattern, action_slots)))
-            sample = rng.sample(filled, min(10, len(filled)))
-            out += [Utterance(t, label, "action") for t in sample]
+    out += _sampled(ACTION_FRAMES_POSITIVE, action_slots, 10, 1, "action", rng)
+    out += _sampled(ACTION_FRAMES_NEGATIVE, action_slots, 10, -1, "action", rng)
     out += [Utterance(t, 1, "idiom") for t in EXTRA_POSITIVE_IDIOMS]
     out += [Utterance(t, -1, "idiom") for t in EXTRA_NEGATIVE_IDIOMS]
     commands = [f"{verb} {obj}" for verb in NEUTRAL_VERBS for obj in NEUTRAL_OBJECTS]
     out += [Utterance(t, 0, "neutral") for t in rng.sample(commands, 60)]
     out += [Utterance(t, 0, "neutral") for t in NEUTRAL_REMARKS]
-    for pattern in NEUTRAL:
-        filled = sorted(set(_slots(pattern, NEUTRAL_SLOTS)))
-        out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(10, len(filled)))]
+    out += _sampled(NEUTRAL, NEUTRAL_SLOTS, 10, 0, "neutral", rng)
     # Added after the dev-list revision: appended last, so the earlier samples stay the same.
     comparison_slots = {"amount": COMPARISON_AMOUNTS, "before": BEFORE}
-    for patterns, adjectives, label in ((COMPARISONS, STEADIER, 1), (COMPARISONS_NEGATIVE, (), -1)):
-        for pattern in patterns:
-            filled = sorted(set(_slots(pattern, comparison_slots | {"cmp": adjectives})))
-            out += [
-                Utterance(t, label, "comparison") for t in rng.sample(filled, min(12, len(filled)))
-            ]
-    for pattern in COMPARISONS[4:]:  # the same frames with a worse state: criticism
-        filled = sorted(set(_slots(pattern, comparison_slots | {"cmp": SHAKIER})))
-        out += [Utterance(t, -1, "comparison") for t in rng.sample(filled, min(12, len(filled)))]
+    out += _sampled(COMPARISONS, comparison_slots | {"cmp": STEADIER}, 12, 1, "comparison", rng)
+    out += _sampled(COMPARISONS_NEGATIVE, comparison_slots, 12, -1, "comparison", rng)
+    # the same frames with a worse state: criticism
+    out += _sampled(COMPARISONS[4:], comparison_slots | {"cmp": SHAKIER}, 12, -1, "comparison", rng)
     for marks, label in ((HIGH_MARKS, 1), (LOW_MARKS, -1)):
         for pattern in MARK_FRAMES:
             for of, numbers in marks.items():
@@ -797,25 +795,16 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
         for manner in MANNERS
     ]
     out += [Utterance(t, 0, "neutral") for t in rng.sample(instructions, 60)]
-    for pattern in NEUTRAL_REQUESTS:
-        filled = sorted(set(_slots(pattern, REQUEST_SLOTS)))
-        out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(8, len(filled)))]
+    out += _sampled(NEUTRAL_REQUESTS, REQUEST_SLOTS, 8, 0, "neutral", rng)
     # Third round, appended last for the same reason.
-    for pattern in LEVELLING_FRAMES:
-        filled = sorted(set(_slots(pattern, {"act": LEVELLING})))
-        out += [Utterance(t, -1, "correction") for t in rng.sample(filled, min(8, len(filled)))]
-    for frames, label in ((NEVER_FAILED, 1), (IT_FAILED, -1)):
-        for pattern in frames:
-            filled = sorted(set(_slots(pattern, action_slots)))
-            sample = rng.sample(filled, min(8, len(filled)))
-            out += [Utterance(t, label, "action") for t in sample]
+    out += _sampled(LEVELLING_FRAMES, {"act": LEVELLING}, 8, -1, "correction", rng)
+    out += _sampled(NEVER_FAILED, action_slots, 8, 1, "action", rng)
+    out += _sampled(IT_FAILED, action_slots, 8, -1, "action", rng)
     out += [Utterance(t, 1, "idiom") for t in MORE_POSITIVE_IDIOMS]
     out += [Utterance(t, -1, "idiom") for t in MORE_NEGATIVE_IDIOMS]
     out += _frames(HEDGES_MORE, POSITIVE_WORDS[:16], 1, "hedge", rng)
     out += _frames(HEDGES_MORE, NEGATIVE_WORDS[:12], -1, "hedge", rng)
-    for pattern in SESSION_REMARKS:
-        filled = sorted(set(_slots(pattern, SESSION_SLOTS)))
-        out += [Utterance(t, 0, "neutral") for t in rng.sample(filled, min(8, len(filled)))]
+    out += _sampled(SESSION_REMARKS, SESSION_SLOTS, 8, 0, "neutral", rng)
     return out
 
 
