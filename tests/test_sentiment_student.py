@@ -170,3 +170,17 @@ def test_training_is_deterministic_and_writes_weights_and_metadata(tmp_path):
     assert set(meta["accuracy"]) >= {"dataset", "heldout", "task_feedback"}
     model = student.StudentModel(weights_path=out)
     assert -1.0 <= model.score("good job") <= 1.0
+
+
+def test_a_shallower_student_keeps_only_the_layers_it_was_trained_on(tmp_path, monkeypatch):
+    monkeypatch.setattr(student, "ENCODER_LAYERS", 2)
+    monkeypatch.setattr(student, "TRAINED_LAYERS", 1)
+    out = tmp_path / "shallow.safetensors"
+    meta = student.train(out=out, teacher_labels=None, epochs=1, max_examples=32)
+    assert "first 2 of 6 layers" in meta["architecture"]
+    from safetensors.torch import load_file
+
+    assert {k.split(".")[1] for k in load_file(str(out)) if k.startswith("layer.")} == {"1"}
+    model = student.StudentModel(weights_path=out)
+    assert len(model.encoder.model.encoder.layer) == 2
+    assert -1.0 <= model.score("good job") <= 1.0
