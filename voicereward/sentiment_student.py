@@ -120,6 +120,7 @@ class StudentModel(SentimentModel):
         depth = trained[-1] + 1
         self.encoder.model.encoder.layer = layers[:depth]
         self.encoder.model.config.num_hidden_layers = depth
+        self.encoder.use_input_major_linears()
         self.weight, self.bias = tensors["head.weight"], tensors["head.bias"]
 
     def preprocess(self, texts: list[str]) -> Any:
