@@ -242,13 +242,12 @@ class SentenceEncoder:
             pooled = (hidden * mask).sum(1) / mask.sum(1).clamp(min=1e-9)
             return torch.nn.functional.normalize(pooled, dim=-1)
 
-    def use_input_major_linears(self) -> None:
-        """Store the model's linear layers input-major: 1.6x faster for one phrase on the CPU,
-        same scores (:mod:`voicereward.fast_linear`). For inference only: afterwards the model
-        can no longer load or save Hugging Face weights."""
-        from voicereward.fast_linear import use_input_major_linears
+    def store_weights_input_major(self) -> None:
+        """Re-store the model's linear weights input-major: one phrase scores 1.7x faster on
+        the CPU, with the same scores (:mod:`voicereward.fast_linear`)."""
+        from voicereward.fast_linear import store_weights_input_major
 
-        use_input_major_linears(self.model)
+        store_weights_input_major(self.model)
 
     def embed(self, texts: Sequence[str], batch_size: int = 128) -> Any:
         """Embeddings of ``texts`` in batches (used by training and benchmarks)."""
@@ -357,7 +356,7 @@ class EncoderHeadModel(SentimentModel):
                 f"the head at {head_path} takes {weight.shape[1]} features but the encoder at "
                 f"{self.encoder.path} gives {2 * self.encoder.dimension + 1}; retrain it"
             )
-        self.encoder.use_input_major_linears()
+        self.encoder.store_weights_input_major()
         self.weight, self.bias = weight, bias
 
     def preprocess(self, texts: list[str]) -> list[str]:

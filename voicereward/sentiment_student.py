@@ -121,7 +121,7 @@ class StudentModel(SentimentModel):
         depth = trained[-1] + 1
         self.encoder.model.encoder.layer = layers[:depth]
         self.encoder.model.config.num_hidden_layers = depth
-        self.encoder.use_input_major_linears()
+        self.encoder.store_weights_input_major()
         self.weight, self.bias = tensors["head.weight"], tensors["head.bias"]
 
     def preprocess(self, texts: list[str]) -> Any:
