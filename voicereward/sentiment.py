@@ -217,6 +217,7 @@ class SentenceEncoder:
         self.tokenizer = AutoTokenizer.from_pretrained(self.path)
         self.model = AutoModel.from_pretrained(self.path).eval()
         self._torch = torch
+        self._lean: Any = None  # see prepare_for_inference
 
     @property
     def dimension(self) -> int:
@@ -237,17 +238,30 @@ class SentenceEncoder:
         """Mean-pooled, unit-length embeddings (a float tensor ``[n, dimension]``)."""
         torch = self._torch
         with torch.inference_mode():
-            hidden = self.model(**tokens).last_hidden_state
+            hidden = self.hidden_states(tokens)
             mask = tokens["attention_mask"].unsqueeze(-1).to(hidden.dtype)
             pooled = (hidden * mask).sum(1) / mask.sum(1).clamp(min=1e-9)
             return torch.nn.functional.normalize(pooled, dim=-1)
 
-    def store_weights_input_major(self) -> None:
-        """Re-store the model's linear weights input-major: one phrase scores 1.7x faster on
-        the CPU, with the same scores (:mod:`voicereward.fast_linear`)."""
+    def prepare_for_inference(self) -> None:
+        """Make one phrase fast to encode, for a model that will not be trained: linear
+        weights re-stored input-major (:mod:`voicereward.fast_linear`) and, for a BERT encoder,
+        the lean forward of :mod:`voicereward.bert_inference` (together 2x faster per phrase
+        on 2 cores; scores equal to ~1e-5). Load fine-tuned weights before calling this."""
+        from voicereward import bert_inference
         from voicereward.fast_linear import store_weights_input_major
 
         store_weights_input_major(self.model)
+        if bert_inference.supports(self.model):
+            self._lean = bert_inference.BertInference(self.model)
+
+    def hidden_states(self, tokens: Mapping) -> Any:
+        """The encoder's last hidden states ``[n, tokens, dimension]`` of :meth:`tokenize`'s
+        output (no gradients)."""
+        with self._torch.inference_mode():
+            if self._lean is not None:
+                return self._lean(**tokens)
+            return self.model(**tokens).last_hidden_state
 
     def embed(self, texts: Sequence[str], batch_size: int = 128) -> Any:
         """Embeddings of ``texts`` in batches (used by training and benchmarks)."""
@@ -356,7 +370,7 @@ class EncoderHeadModel(SentimentModel):
                 f"the head at {head_path} takes {weight.shape[1]} features but the encoder at "
                 f"{self.encoder.path} gives {2 * self.encoder.dimension + 1}; retrain it"
             )
-        self.encoder.store_weights_input_major()
+        self.encoder.prepare_for_inference()
         self.weight, self.bias = weight, bias
 
     def preprocess(self, texts: list[str]) -> list[str]:

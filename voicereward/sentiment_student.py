@@ -121,7 +121,7 @@ class StudentModel(SentimentModel):
         depth = trained[-1] + 1
         self.encoder.model.encoder.layer = layers[:depth]
         self.encoder.model.config.num_hidden_layers = depth
-        self.encoder.store_weights_input_major()
+        self.encoder.prepare_for_inference()
         self.weight, self.bias = tensors["head.weight"], tensors["head.bias"]
 
     def preprocess(self, texts: list[str]) -> Any:
@@ -130,7 +130,7 @@ class StudentModel(SentimentModel):
     def forward(self, inputs: Any) -> Any:
         torch = self.encoder._torch
         with torch.inference_mode():
-            hidden = self.encoder.model(**inputs).last_hidden_state
+            hidden = self.encoder.hidden_states(inputs)
             return _mean_pool(hidden, inputs["attention_mask"]) @ self.weight.T + self.bias
 
     def postprocess(self, outputs: Any) -> list[float]:
