@@ -182,5 +182,5 @@ def test_a_shallower_student_keeps_only_the_layers_it_was_trained_on(tmp_path, m
 
     assert {k.split(".")[1] for k in load_file(str(out)) if k.startswith("layer.")} == {"1"}
     model = student.StudentModel(weights_path=out)
-    assert len(model.encoder.model.encoder.layer) == 2
+    assert len(model.encoder.model.encoder.layer) == 2 == len(model.encoder._lean.layers)
     assert -1.0 <= model.score("good job") <= 1.0

@@ -62,9 +62,9 @@ DEV_PATH = st.corpora.CORPORA_DIR / "sentiment_dev.csv"
 DEV2_PATH = st.corpora.CORPORA_DIR / "sentiment_dev2.csv"
 
 # Hyperparameters (fixed before measuring on any evaluation list).
-# A shallower student is faster per phrase (3 layers: ~12 ms per call here, 2: ~9 ms, 6: 26 ms)
-# but made more development errors (of 280: 3 layers 11 and 13 in two soups, 2 layers 14;
-# six layers 9 and 10), so the full depth stays.
+# A shallower student is faster per phrase (through transformers' forward, 2026-12-16: 3 layers
+# ~12 ms per call, 2 ~9 ms, 6 26 ms) but made more development errors (of 280: 3 layers 11
+# and 13 in two soups, 2 layers 14; six layers 9 and 10), so the full depth stays.
 ENCODER_LAYERS = 6  # MiniLM's first layers that the student uses (the model's depth)
 TRAINED_LAYERS = 4  # the top ones of those, fine-tuned; the lower ones stay frozen
 EPOCHS = 4
