@@ -189,6 +189,35 @@ MUTATIONS = (
         "if confidence < 0.0:",
         ("tests/test_abstention.py",),
     ),
+    # --- the sentence encoders' fast inference path ---
+    Mutation(
+        "the lean BERT forward ignores padding",
+        "voicereward/bert_inference.py",
+        "context = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)",
+        "context = F.scaled_dot_product_attention(q, k, v)",
+        ("tests/test_bert_inference.py",),
+    ),
+    Mutation(
+        "the lean BERT forward uses the tanh approximation of GELU",
+        "voicereward/bert_inference.py",
+        "middle = F.gelu(torch.addmm(mid_b, hidden, mid_w))",
+        'middle = F.gelu(torch.addmm(mid_b, hidden, mid_w), approximate="tanh")',
+        ("tests/test_bert_inference.py",),
+    ),
+    Mutation(
+        "input-major storage loses the transpose (weights scrambled)",
+        "voicereward/fast_linear.py",
+        "layer.weight.data = storage.view(layer.in_features, layer.out_features).T",
+        "layer.weight.data = storage.view(layer.out_features, layer.in_features)",
+        ("tests/test_fast_linear.py",),
+    ),
+    Mutation(
+        "the student drops its top fine-tuned layer",
+        "voicereward/sentiment_student.py",
+        "depth = trained[-1] + 1",
+        "depth = trained[-1]",
+        ("tests/test_sentiment_student.py", "-k", "shallower or committed_accuracies"),
+    ),
 )
 
 
