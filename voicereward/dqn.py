@@ -510,10 +510,7 @@ def load_checkpoint(path: str | Path) -> QNetwork:
 
 def plot_loss_curve(result: TrainResult, path: str | Path, window: int = 200) -> Path:
     """Training loss per episode (faint) and its moving average, feedback episodes shaded."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from voicereward import plots
 
     losses = result.episode_losses
     window = max(1, min(window, len(losses)))
@@ -522,7 +519,7 @@ def plot_loss_curve(result: TrainResult, path: str | Path, window: int = 200) ->
     counts = np.convolve(np.isfinite(losses), np.ones(window), mode="valid")
     average = np.convolve(finite, np.ones(window), mode="valid") / np.maximum(counts, 1)
 
-    figure, axes = plt.subplots(figsize=(8, 3.5))
+    figure, axes = plots.subplots(figsize=(8, 3.5))
     axes.plot(episodes, losses, color="tab:blue", alpha=0.25, linewidth=0.5, label="episode")
     axes.plot(episodes[window - 1 :], average, color="tab:blue", label=f"mean of {window}")
     for episode in result.config.schedule().episodes(len(losses)):
@@ -535,10 +532,7 @@ def plot_loss_curve(result: TrainResult, path: str | Path, window: int = 200) ->
         f"seed {result.config.seed}: {'converged' if result.converged else 'not converged'}"
     )
     axes.legend(loc="upper right")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return Path(path)
+    return plots.save(figure, path, dpi=120)
 
 
 def save_run(result: TrainResult, out_dir: str | Path) -> dict[str, Path]:

@@ -425,12 +425,9 @@ def plot_risk_coverage(
 ) -> Path:
     """Write a risk-coverage PNG: one curve per group, optional target boxes ``marks``
     (group -> (max wrong-sign rate, min coverage))."""
-    import matplotlib
+    from voicereward import plots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(figsize=(6, 4.2))
+    figure, axes = plots.subplots(figsize=(6, 4.2))
     for name, points in curves.items():
         axes.plot(
             [p["coverage"] for p in points],
@@ -452,17 +449,12 @@ def plot_risk_coverage(
 
 def _save_plot(figure: Any, axes: Any, title: str, path: str | os.PathLike) -> Path:
     """Title, grid and legend as every evaluation plot has them; write the PNG, free it."""
-    import matplotlib.pyplot as plt
+    from voicereward import plots
 
     axes.set_title(title, fontsize=9)
     axes.grid(alpha=0.3)
     axes.legend(fontsize=7)
-    figure.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=120)
-    plt.close(figure)
-    return out
+    return plots.save(figure, path, dpi=120)
 
 
 def plot_reliability(
@@ -470,12 +462,9 @@ def plot_reliability(
 ) -> Path:
     """Write a reliability diagram PNG from :func:`voicereward.calibration.reliability_bins`
     rows per group (accuracy against mean confidence; the diagonal is perfect calibration)."""
-    import matplotlib
+    from voicereward import plots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(figsize=(5, 5))
+    figure, axes = plots.subplots(figsize=(5, 5))
     axes.plot([0, 1], [0, 1], "k:", linewidth=1, label="perfectly calibrated")
     for name, rows in groups.items():
         axes.plot(

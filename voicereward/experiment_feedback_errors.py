@@ -184,13 +184,10 @@ def summarise_conditions(records: dict[str, list[RunRecord]]) -> list[dict[str, 
 def plot_conditions(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     """Convergence rate (95% Wilson) against the wrong-sign feedbacks per run, one panel per
     optimizer, one labelled point per trainer; the baseline's rate as a band."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from voicereward import plots
 
     optimizers = list(dict.fromkeys(row["optimizer"] for row in rows))
-    figure, axes = plt.subplots(1, max(1, len(optimizers)), figsize=(11, 4.5), sharey=True)
+    figure, axes = plots.subplots(1, max(1, len(optimizers)), figsize=(11, 4.5), sharey=True)
     axes = [axes] if len(optimizers) <= 1 else list(axes)
     for ax, optimizer in zip(axes, optimizers, strict=True):
         group = [row for row in rows if row["optimizer"] == optimizer and row["runs"]]
@@ -222,10 +219,7 @@ def plot_conditions(rows: Sequence[dict[str, Any]], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("convergence rate (95% Wilson)")
     axes[0].legend(loc="lower left", fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return plots.save(figure, path)
 
 
 def write_feedback_errors_report(

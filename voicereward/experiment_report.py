@@ -244,10 +244,7 @@ def _setting_curves(records: Sequence[RunRecord], window: int) -> np.ndarray:
 
 def plot_losses(records: Sequence[RunRecord], out_dir: Path) -> list[Path]:
     """One loss figure per setting and one per optimizer (settings overlaid)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from voicereward import plots
 
     by_setting: dict[tuple[str, str], list[RunRecord]] = {}
     for record in records:
@@ -265,20 +262,19 @@ def plot_losses(records: Sequence[RunRecord], out_dir: Path) -> list[Path]:
         converged = sum(r.converged for r in runs)
         label = f"{FEEDBACK_NAMES.get(feedback, feedback)} ({converged}/{len(runs)} converged)"
         overlays.setdefault(optimizer, []).append((feedback, episodes, mean, low, high, label))
-        figure, axes = plt.subplots(figsize=(8, 3.5))
+        figure, axes = plots.subplots(figsize=(8, 3.5))
         _draw(axes, episodes, mean, low, high, colours.get(feedback, "tab:gray"), label)
         axes.set_title(
             f"{optimizer}, {FEEDBACK_NAMES.get(feedback, feedback)}: training loss over "
             f"{len(runs)} runs (mean, interquartile band; {window}-episode average)"
         )
-        paths.append(_save(figure, out_dir / f"loss_{optimizer}_{feedback}.png"))
+        paths.append(plots.save(figure, out_dir / f"loss_{optimizer}_{feedback}.png"))
     for optimizer, lines in overlays.items():
-        figure, axes = plt.subplots(figsize=(8, 3.5))
+        figure, axes = plots.subplots(figsize=(8, 3.5))
         for feedback, episodes, mean, low, high, label in lines:
             _draw(axes, episodes, mean, low, high, colours.get(feedback, "tab:gray"), label)
         axes.set_title(f"{optimizer}: training loss by feedback model (cf. the paper's Figure 3)")
-        paths.append(_save(figure, out_dir / f"loss_{optimizer}.png"))
-    plt.close("all")
+        paths.append(plots.save(figure, out_dir / f"loss_{optimizer}.png"))
     return paths
 
 
@@ -289,15 +285,6 @@ def _draw(axes, episodes, mean, low, high, colour, label) -> None:
     axes.set_xlabel("episode")
     axes.set_ylabel("training loss (MSE)")
     axes.legend(loc="upper right")
-
-
-def _save(figure, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
 
 
 # --- the report ------------------------------------------------------------------------------

@@ -215,13 +215,10 @@ _COLOURS = {"sgd": "tab:blue", "adam": "tab:orange", "adagrad": "tab:green", "ad
 def plot_sweep(cells: Sequence[SweepCell], path: Path) -> Path:
     """Convergence rate vs nuisance with Wilson intervals, one line per optimizer, one panel
     per eval split; the paper's baseline rates as dashed lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from voicereward import plots
 
     splits = [s for s in EVAL_SPLITS if any(c.eval_split == s for c in cells)]
-    figure, axes = plt.subplots(1, max(1, len(splits)), figsize=(11, 4), sharey=True)
+    figure, axes = plots.subplots(1, max(1, len(splits)), figsize=(11, 4), sharey=True)
     axes = [axes] if len(splits) <= 1 else list(axes)
     titles = {"test": "judged on held-out images", "train": "judged on the training images"}
     for ax, split in zip(axes, splits, strict=False):
@@ -240,10 +237,7 @@ def plot_sweep(cells: Sequence[SweepCell], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("optimal-policy convergence rate (95% Wilson)")
     axes[0].legend(title="optimizer (dashed: paper)", loc="lower left")
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return plots.save(figure, path)
 
 
 def _cell_text(cell: SweepCell | None) -> str:
