@@ -40,6 +40,7 @@ def test_the_sentence_encoders_score_as_with_the_stock_layout():
     linears = [m for m in model.encoder.model.modules() if isinstance(m, nn.Linear)]
     assert linears and all(is_input_major(m.weight) for m in linears)
     fast = model.score_batch(texts)
+    model.encoder._lean = None  # transformers' own forward, and
     for layer in linears:  # back to the stock row-major storage
         layer.weight.data = layer.weight.data.contiguous()
     assert not is_input_major(linears[0].weight)
