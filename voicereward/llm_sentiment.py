@@ -235,10 +235,6 @@ class LanguageModelSentiment(SentimentModel):
                 gguf, expected = shipped_gguf(model), LANGUAGE_MODELS[model].sha256
             self.tokenizer, self.model = load_causal_lm(gguf, expected)
             self.source = str(gguf)
-        # Input-major weights: one text 414 -> 383 ms p50 on 2 cores (Gemma), same scores.
-        from voicereward.fast_linear import store_weights_input_major
-
-        store_weights_input_major(self.model.get_decoder())
         self.batch_size = batch_size
         self.labels = tuple(labels)
         if not {"negative", "positive"} <= set(self.labels) <= set(LABELS):
