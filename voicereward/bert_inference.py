@@ -1,9 +1,10 @@
 """A lean inference forward for BERT encoders such as all-MiniLM-L6-v2.
 
 Why: at one short phrase, transformers' ``BertModel`` spends about a third of its time outside
-the arithmetic (module calls, mask construction, output containers). Measured on 2 cores, one
-student call took 12.4-12.8 ms through ``BertModel`` and 8.6-9.7 ms through this forward, the
-scores equal to ~1e-5.
+the arithmetic (module calls, mask construction, output containers). Measured on 2 cores, in
+one process on the same texts, one student call took 16.3 ms through ``BertModel`` (weights
+already input-major) and 10.5-10.9 ms through this forward (another run: 12.4-12.8 against
+8.6-9.7 ms); the scores of 738 texts agreed to 7e-6.
 
 :class:`BertInference` computes what ``BertModel(...).last_hidden_state`` computes in
 evaluation mode (absolute position embeddings, post-layer-norm blocks, exact GELU, no dropout),
