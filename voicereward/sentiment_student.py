@@ -60,6 +60,11 @@ TEACHER_LABELS_PATH = st.corpora.CORPORA_DIR / "student_teacher_labels.csv"
 # (97.6%): it measured the shipped model before any revision against it.
 DEV_PATH = st.corpora.CORPORA_DIR / "sentiment_dev.csv"
 DEV2_PATH = st.corpora.CORPORA_DIR / "sentiment_dev2.csv"
+# A third list, written when the second was revised against (2026-12-16, 21:15-00:15 session):
+# it measures the shipped student fresh. Candidates that were, or contained, an evaluation or
+# development text, or that the generator produces (alone or inside a longer text), were
+# dropped before any scoring (107 of 271), so excluding it changes no training text.
+DEV3_PATH = st.corpora.CORPORA_DIR / "sentiment_dev3.csv"
 
 # Hyperparameters (fixed before measuring on any evaluation list).
 # A shallower student is faster per phrase (through transformers' forward, 2026-12-16: 3 layers
@@ -156,7 +161,11 @@ def evaluation_lists() -> dict[str, list[st.LabelledText]]:
 
 def development_lists() -> dict[str, list[st.LabelledText]]:
     """The development lists the generator was revised against (not evaluation lists)."""
-    return {"dev": st.load_heldout(DEV_PATH), "dev2": st.load_heldout(DEV2_PATH)}
+    return {
+        "dev": st.load_heldout(DEV_PATH),
+        "dev2": st.load_heldout(DEV2_PATH),
+        "dev3": st.load_heldout(DEV3_PATH),
+    }
 
 
 def development_list() -> list[st.LabelledText]:
