@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from voicereward import bert_inference
-from voicereward.sentiment import SentenceEncoder, load_sentiment
+from voicereward.sentiment import EncoderHeadModel, SentenceEncoder
+from voicereward.sentiment_student import StudentModel
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +45,9 @@ def test_only_architectures_it_reproduces_are_supported(encoder):
         bert_inference.BertInference(relative)
 
 
-def test_the_default_model_scores_through_it_as_through_bert_model():
-    model = load_sentiment("student")
+@pytest.mark.parametrize("backend", [StudentModel, EncoderHeadModel])
+def test_the_minilm_backends_score_through_it_as_through_bert_model(backend):
+    model = backend()  # not load_sentiment's shared instance: this test changes it
     assert model.encoder._lean is not None
     texts = ["No, the other way.", "good job", "not even close", "Spot on!", "uh, nice"]
     lean = model.score_batch(texts)

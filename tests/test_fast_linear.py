@@ -33,10 +33,9 @@ def test_loading_weights_afterwards_keeps_the_layout():
 
 def test_the_sentence_encoders_score_as_with_the_stock_layout():
     from voicereward import sentiment_student
-    from voicereward.sentiment import load_sentiment
 
     texts = ["No, the other way.", "good job", "not even close", "Spot on!"]
-    model = load_sentiment("student")
+    model = sentiment_student.StudentModel()  # not the shared instance: this test changes it
     linears = [m for m in model.encoder.model.modules() if isinstance(m, nn.Linear)]
     assert linears and all(is_input_major(m.weight) for m in linears)
     fast = model.score_batch(texts)
