@@ -251,9 +251,10 @@ class SentenceEncoder:
         from voicereward import bert_inference
         from voicereward.fast_linear import store_weights_input_major
 
-        store_weights_input_major(self.model)
         if bert_inference.supports(self.model):
-            self._lean = bert_inference.BertInference(self.model)
+            self._lean = bert_inference.BertInference(self.model)  # re-stores the weights too
+        else:
+            store_weights_input_major(self.model)
 
     def hidden_states(self, tokens: Mapping) -> Any:
         """The encoder's last hidden states ``[n, tokens, dimension]`` of :meth:`tokenize`'s

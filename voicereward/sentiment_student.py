@@ -169,7 +169,7 @@ def development_lists() -> dict[str, list[st.LabelledText]]:
 
 
 def development_list() -> list[st.LabelledText]:
-    """Every development text, of both lists."""
+    """Every text of the development lists."""
     return [text for texts in development_lists().values() for text in texts]
 
 
