@@ -65,6 +65,9 @@ DEV2_PATH = st.corpora.CORPORA_DIR / "sentiment_dev2.csv"
 # development text, or that the generator produces (alone or inside a longer text), were
 # dropped before any scoring (107 of 271), so excluding it changes no training text.
 DEV3_PATH = st.corpora.CORPORA_DIR / "sentiment_dev3.csv"
+# A fourth list, written the same way (2026-12-16, 23:41 session) before the generator was
+# revised against the third: it measures that revision fresh (198 kept of 371 candidates).
+DEV4_PATH = st.corpora.CORPORA_DIR / "sentiment_dev4.csv"
 
 # Hyperparameters (fixed before measuring on any evaluation list).
 # A shallower student is faster per phrase (through transformers' forward, 2026-12-16: 3 layers
@@ -165,6 +168,7 @@ def development_lists() -> dict[str, list[st.LabelledText]]:
         "dev": st.load_heldout(DEV_PATH),
         "dev2": st.load_heldout(DEV2_PATH),
         "dev3": st.load_heldout(DEV3_PATH),
+        "dev4": st.load_heldout(DEV4_PATH),
     }
 
 
