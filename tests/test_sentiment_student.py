@@ -78,6 +78,17 @@ def test_negated_praise_is_criticism_and_negated_criticism_praise(examples):
     assert labels["not messy at all"] == 1
 
 
+def test_the_same_word_takes_its_label_from_the_frame(examples):
+    # The fourth round's contrasts: a word that judges in one frame judges nothing, or the
+    # opposite, in another, so that no single word decides the sign.
+    labels = {e.text: e.label for e in examples}
+    assert labels["it is level now"] == 1 and labels["hold your corner level with mine"] == -1
+    assert labels["it hardly wobbled"] == 1 and labels["it nearly wobbled"] == -1
+    assert labels["it is too slow"] == -1 and labels["the room is too warm"] == 0
+    assert labels["never jerk it like that"] == -1
+    assert labels["again but smoother"] == -1 and labels["let me get a firmer hold"] == 0
+
+
 def test_generation_is_deterministic():
     first, second = utterances.generate(seed=3), utterances.generate(seed=3)
     assert first.utterances == second.utterances

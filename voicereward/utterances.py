@@ -696,6 +696,182 @@ SESSION_SLOTS = {
     "doing": ("going", "working", "at this", "carrying it"),
     "unit": ("rounds", "tries", "episodes", "minutes"),
 }
+# Fourth round, revised against the third development list (corpora/sentiment_dev3.csv).
+# The words for the state the task aims at: praised when reached, criticised when negated.
+TARGET_STATES = ("level", "flat", "even", "straight", "balanced", "horizontal")
+TARGET_FRAMES = (
+    "{adj}",
+    "{int} {adj}",
+    "now it is {adj}",
+    "now it's {adj}",
+    "it's {adj} now",
+    "nice and {adj}",
+    "that is {adj}",
+    "perfectly {adj}",
+    "yes {adj}",
+)
+NEGATED_TARGET_FRAMES = (
+    "not {adj}",
+    "not {degree} {adj}",
+    "it is not {degree} {adj}",
+    "that was not {degree} {adj}",
+    "none of that was {adj}",
+    "none of it is {adj}",
+    "still not {adj}",
+    "it's not {adj} yet",
+    "far from {adj}",
+)
+DEGREES = ("entirely", "completely", "fully", "totally", "really", "exactly", "quite", "very")
+# Barely any failure is praise ("it hardly moved"); the affirmed verbs above are criticism.
+BARELY = ("barely", "hardly", "scarcely")
+BARELY_FRAMES = (
+    "it {barely} {moved}",
+    "the {carried} {barely} {moved}",
+    "{barely} any {problem}",
+    "there were {barely} any {problem}",
+)
+CARRIED = ("table", "cup", "top", "tray", "glass", "vase")
+MOVED = ("moved", "shook", "tipped", "tilted", "wobbled", "slid", "dipped", "budged", "rocked")
+# Telling the robot not to do a failure again is criticism, unlike "it never tipped".
+DONT_FRAMES = (
+    "never {dont} it like that",
+    "don't {dont} it like that",
+    "do not {dont} it like that",
+    "don't {dont} it again",
+    "never {dont} it again",
+    "please don't {dont} it",
+)
+DONT_VERBS = ("tip", "drop", "jerk", "tilt", "rush", "bump", "shake", "yank", "drag")
+# Corrections that ask the robot to match the trainer's height: the table is not level.
+MATCHING = (
+    "{amount} more {push} on your {side}",
+    "meet me {higher}",
+    "{keep} your {side} at my height",
+    "{keep} your {side} level with mine",
+    "come {updown} to my height",
+    "{keep} your {side} {updown} to mine",
+    "match my height",
+    "i need {amount} more {push} from you",
+)
+MATCHING_SLOTS = {
+    "amount": ("a bit", "a little", "a touch", "slightly", "much", "a lot", "some"),
+    "push": ("lift", "height", "push", "pull", "give"),
+    "side": ("side", "end", "corner", "edge"),
+    "higher": ("higher", "lower", "halfway", "a bit higher", "a little lower"),
+    "keep": ("hold", "keep", "bring", "get", "put"),
+    "updown": ("up", "down"),
+}
+RETRY_BETTER = (
+    "do that over but {cmp}",
+    "again but {cmp}",
+    "once more but {cmp}",
+    "try that again {cmp}",
+    "once again from the {start}",
+    "do it over from the {start}",
+    "go back to the {start} and try again",
+)
+RETRY_SLOTS = {
+    "cmp": ("smoother", "slower", "steadier", "better", "gentler", "more level", "more carefully"),
+    "start": ("beginning", "start", "top", "first step"),
+}
+MORE_POSITIVE_IDIOMS_2 = (
+    "you blew me away",
+    "that blew me away",
+    "out of this world",
+    "top notch",
+    "first class",
+    "world class",
+    "second to none",
+    "what a pro",
+    "pure class",
+    "you are on a roll",
+    "you hit the bullseye",
+    "bullseye",
+    "that takes the cake",
+    "music to my ears",
+)
+MORE_NEGATIVE_IDIOMS_2 = (
+    "missed by a mile",
+    "off the mark",
+    "wide of it",
+    "way wide",
+    "not up to scratch",
+    "below par",
+    "not up to par",
+    "out of whack",
+    "off kilter",
+    "all wrong",
+    "that was a botch",
+    "you came up short",
+    "that fell short",
+    "not good enough",
+    "back to the drawing board",
+    "you lost it",
+)
+# The trainer talking about themselves, the room and the session: remarks that judge nothing,
+# even with words that judge elsewhere ("cold", "too bright", "better", "down").
+PERSONAL_REMARKS = (
+    "i'm {feeling}",
+    "i am {feeling} now",
+    "my {body} are {bodystate}",
+    "the {room}",
+    "my {drink} is getting {temp}",
+    "i'm {doing}",
+    "let me {doing2}",
+    "please wait while i {doing2}",
+    "hold on i'm {doing}",
+    "one moment i'm {doing}",
+    "this is {unit} {number}",
+    "we are on {unit} {number}",
+    "starting {unit} {number}",
+    "my name is {name}",
+    "i'm {name}",
+    "this is {name} speaking",
+)
+PERSONAL_SLOTS = {
+    "feeling": ("thirsty", "hungry", "tired", "cold", "warm", "back", "here", "coming"),
+    "body": ("hands", "arms", "feet", "fingers", "shoulders"),
+    "bodystate": ("cold", "sore", "tired", "sweaty", "full", "busy"),
+    "room": (
+        "light is too bright",
+        "room is too warm",
+        "music is too loud",
+        "sun is too strong",
+        "heater is too hot",
+        "fan is too noisy",
+        "room is cold",
+        "light is dim",
+        "hallway is dark",
+        "kitchen is quiet",
+    ),
+    "drink": ("coffee", "tea", "soup", "water"),
+    "temp": ("cold", "warm"),
+    "doing": (
+        "putting it down",
+        "setting my end down",
+        "getting a better grip",
+        "changing my grip",
+        "writing this down",
+        "taking a note",
+        "sneezing",
+        "coughing",
+        "tying my shoe",
+        "checking the camera",
+    ),
+    "doing2": (
+        "get a better grip",
+        "get a firmer hold",
+        "write this down",
+        "put my end down",
+        "take a note",
+        "check the time",
+        "find my glasses",
+        "answer the phone",
+    ),
+    "unit": ("episode", "round", "trial", "try", "run", "session"),
+    "number": ("one", "two", "three", "four", "five", "six", "ten", "twelve"),
+    "name": ("sam", "robin", "chris", "maria", "lee", "kim", "taylor", "pat"),
+}
 FILLERS = ("uh", "um", "hmm", "er")
 
 
@@ -805,6 +981,18 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
     out += _frames(HEDGES_MORE, POSITIVE_WORDS[:16], 1, "hedge", rng)
     out += _frames(HEDGES_MORE, NEGATIVE_WORDS[:12], -1, "hedge", rng)
     out += _sampled(SESSION_REMARKS, SESSION_SLOTS, 8, 0, "neutral", rng)
+    # Fourth round, appended last for the same reason.
+    out += _frames(TARGET_FRAMES, TARGET_STATES, 1, "praise", rng)
+    target_slots = {"adj": TARGET_STATES, "degree": DEGREES}
+    out += _sampled(NEGATED_TARGET_FRAMES, target_slots, 7, -1, "negated", rng)
+    barely_slots = {"barely": BARELY, "carried": CARRIED, "moved": MOVED, "problem": PROBLEM_NOUNS}
+    out += _sampled(BARELY_FRAMES, barely_slots, 8, 1, "action", rng)
+    out += _sampled(DONT_FRAMES, {"dont": DONT_VERBS}, 6, -1, "action", rng)
+    out += _sampled(MATCHING, MATCHING_SLOTS, 8, -1, "correction", rng)
+    out += _sampled(RETRY_BETTER, RETRY_SLOTS, 6, -1, "retry", rng)
+    out += [Utterance(t, 1, "idiom") for t in MORE_POSITIVE_IDIOMS_2]
+    out += [Utterance(t, -1, "idiom") for t in MORE_NEGATIVE_IDIOMS_2]
+    out += _sampled(PERSONAL_REMARKS, PERSONAL_SLOTS, 6, 0, "neutral", rng)
     return out
 
 
