@@ -21,6 +21,10 @@ process, so its load time and resident memory are its own. Latency: ``score()`` 
 ``minilm`` head on subsets of its training signals (the earlier study). Report the load average
 beside the figures.
 
+Only the number of errors per list is printed unless ``--show-errors`` is given: whoever
+revises the generator should look at the development lists' errors, not these (the
+``--json`` file keeps the texts).
+
 Examples::
 
     python eval/sentiment_bench.py                           # student, minilm, vader
@@ -258,6 +262,12 @@ def main() -> None:
     parser.add_argument("--cache", default=None, help="File to keep training features in.")
     parser.add_argument("--seed", type=int, default=st.DEFAULT_SEED, help="Seed of the fits.")
     parser.add_argument("--json", default=None, help="Also write the results to this file.")
+    parser.add_argument(
+        "--show-errors",
+        action="store_true",
+        help="Print the texts each backend gets wrong on the evaluation lists (not only their "
+        "number); do not revise the generator against them.",
+    )
     args = parser.parse_args()
     forms = args.forms.split(",")
     unknown = sorted(set(forms) - set(SURFACE_FORMS))
@@ -280,7 +290,9 @@ def main() -> None:
     print_backends(rows)
     for row in rows:
         for list_name in evaluation_lists():
-            print(f"\n{row['backend']} wrong on {list_name}: {row[f'{list_name}/wrong']}")
+            wrong = row[f"{list_name}/wrong"]
+            shown = f": {wrong}" if args.show_errors else ""
+            print(f"\n{row['backend']} wrong on {list_name}: {len(wrong)}{shown}")
     load = os.getloadavg()
     print(f"\nload average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     result = {"backends": rows, "load_average": load}
