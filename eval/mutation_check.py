@@ -218,6 +218,22 @@ MUTATIONS = (
         "depth = trained[-1]",
         ("tests/test_sentiment_student.py", "-k", "shallower or committed_accuracies"),
     ),
+    # --- the llm backend's joint prompt pass ---
+    Mutation(
+        "left-padded prompts start at the padding's position, not at 0",
+        "voicereward/llm_sentiment.py",
+        "positions = (mask.cumsum(dim=1) - 1).clamp(min=0)",
+        "positions = torch.arange(width).expand(len(prompts), -1)",
+        ("tests/test_llm_sentiment.py", "-k", "cached"),
+    ),
+    Mutation(
+        "texts attend to the prompts' left padding",
+        "voicereward/llm_sentiment.py",
+        "[self._prefix_mask.repeat_interleave(n, dim=0), real.repeat(len(lengths), 1)]",
+        "[torch.ones_like(self._prefix_mask).repeat_interleave(n, dim=0), "
+        "real.repeat(len(lengths), 1)]",
+        ("tests/test_llm_sentiment.py", "-k", "cached"),
+    ),
 )
 
 

@@ -51,10 +51,14 @@ def _full_prompt_probabilities(model: LanguageModelSentiment, index: int, text: 
 
 
 def test_cached_batched_scoring_equals_one_uncached_pass(tiny):
+    # The prompts run as one left-padded batch over a shared cache: each prompt and text must
+    # read as if the whole prompt and the text had run alone, unpadded and uncached.
     texts = ["well done", "no the other way round please", "hmm"]
-    for index in range(len(tiny.prompts)):
-        batched = tiny._label_probabilities(index, texts)
-        for row, text in zip(batched, texts, strict=True):
+    batched = tiny._label_probabilities(texts)
+    assert len(set(tiny.prompt_lengths)) > 1  # the prompts really differ in length (padding)
+    assert batched.shape == (len(llm_sentiment.PROMPTS), len(texts), len(tiny.labels))
+    for index, per_text in enumerate(batched):
+        for row, text in zip(per_text, texts, strict=True):
             assert torch.allclose(row, _full_prompt_probabilities(tiny, index, text), atol=1e-5)
 
 

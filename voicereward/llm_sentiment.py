@@ -12,8 +12,10 @@ set is *contextually calibrated*: its label probabilities are divided by those i
 content-free inputs (:data:`CONTENT_FREE`) and renormalised. The calibrated probabilities of
 the sets are averaged, and the score is ``p(positive) - p(negative)``, as for the default model.
 
-Speed: each prompt's example prefix runs once at load; its key/value cache is then reused for
-every batch of texts, so a text costs only its own ~10 tokens.
+Speed: the example prefixes of the three prompts run once at load, as one left-padded batch;
+their key/value cache is then reused for every batch of texts, so a text costs only its own
+~10 tokens, and the three prompts read it in one forward pass (one pass per prompt read the
+weights three times: 2.4x slower for one text).
 
 Models (:data:`LANGUAGE_MODELS`) ship as GGUF files in PyPI wheels. Before loading, the file's
 size and sha256 are checked; transformers (with the ``gguf`` package) de-quantises it once, and
@@ -197,7 +199,7 @@ class LanguageModelSentiment(SentimentModel):
         sha256: expected sha256 of ``gguf_path``.
         model_dir: a transformers causal-LM folder to load directly (tests use a tiny one).
         prompts: the example sets (default :data:`PROMPTS`).
-        batch_size: texts per forward pass.
+        batch_size: texts per forward pass (every prompt reads each of them in that pass).
     """
 
     def __init__(
@@ -248,45 +250,65 @@ class LanguageModelSentiment(SentimentModel):
             )
         self._label_weights = self.model.get_output_embeddings().weight[self.label_ids].detach()
         # Examples of a label the model is not asked about are left out of its prompts.
-        self.prompts = [
-            self._prefix([(t, label) for t, label in examples if label in self.labels])
-            for examples in prompts
-        ]
+        self.prompt_lengths, self._prefix_mask, self._prefix_cache = self._prefix(
+            [[(t, label) for t, label in examples if label in self.labels] for examples in prompts]
+        )
         # Contextual calibration: the label probabilities each prompt gives to no content.
-        self.baselines = [
-            self._label_probabilities(index, list(CONTENT_FREE)).mean(0)
-            for index in range(len(self.prompts))
-        ]
+        self.baselines = self._label_probabilities(list(CONTENT_FREE)).mean(1)
 
     def _first_token(self, text: str) -> int:
         return self.tokenizer(text, add_special_tokens=False)["input_ids"][0]
 
-    def _prefix(self, examples: Sequence[tuple[str, str]]) -> tuple[int, Any]:
-        """Run the instruction and examples once; keep their length and key/value cache."""
-        text = INSTRUCTION + "".join(
-            f"Feedback: {t}\nSentiment: {label}\n\n" for t, label in examples
-        )
-        ids = self.tokenizer(text, return_tensors="pt")["input_ids"]
-        with self._torch.inference_mode():
-            cache = self.model(input_ids=ids, use_cache=True, logits_to_keep=1).past_key_values
-        return ids.shape[1], cache
-
-    def _label_probabilities(self, index: int, texts: list[str]) -> Any:
-        """Probabilities of the label words after prompt ``index`` and each text."""
+    def _prefix(
+        self, example_sets: Sequence[Sequence[tuple[str, str]]]
+    ) -> tuple[list[int], Any, Any]:
+        """Run the instruction and each example set once, as one batch padded on the left;
+        keep the prompts' lengths, their padding mask and their key/value cache."""
         torch = self._torch
-        length, cache = self.prompts[index]
+        prompts = [
+            self.tokenizer(
+                INSTRUCTION
+                + "".join(f"Feedback: {t}\nSentiment: {label}\n\n" for t, label in examples)
+            )["input_ids"]
+            for examples in example_sets
+        ]
+        lengths = [len(ids) for ids in prompts]
+        width, pad = max(lengths), self.tokenizer.pad_token_id or 0
+        ids = torch.tensor([[pad] * (width - len(p)) + p for p in prompts])
+        mask = torch.tensor([[0] * (width - n) + [1] * n for n in lengths])
+        # every prompt's first real token is at position 0, as if it had run alone
+        positions = (mask.cumsum(dim=1) - 1).clamp(min=0)
+        with torch.inference_mode():
+            cache = self.model(
+                input_ids=ids,
+                attention_mask=mask,
+                position_ids=positions,
+                use_cache=True,
+                logits_to_keep=1,
+            ).past_key_values
+        return lengths, mask, cache
+
+    def _label_probabilities(self, texts: list[str]) -> Any:
+        """``[prompts, texts, labels]``: probabilities of the label words after each prompt and
+        each text, from one forward pass (rows prompt-major)."""
+        torch = self._torch
+        n, lengths = len(texts), self.prompt_lengths
         suffixes = [
             self.tokenizer(f"Feedback: {t}\nSentiment:", add_special_tokens=False)["input_ids"]
             for t in texts
         ]
         width = max(len(s) for s in suffixes)
         pad = self.tokenizer.pad_token_id or 0
-        ids = torch.tensor([s + [pad] * (width - len(s)) for s in suffixes])
+        ids = torch.tensor([s + [pad] * (width - len(s)) for s in suffixes] * len(lengths))
         real = torch.tensor([[1] * len(s) + [0] * (width - len(s)) for s in suffixes])
-        mask = torch.cat([torch.ones(len(texts), length, dtype=real.dtype), real], dim=1)
-        batch_cache = copy.deepcopy(cache)  # forward extends a cache in place
-        batch_cache.batch_repeat_interleave(len(texts))
-        positions = torch.arange(length, length + width).expand(len(texts), -1)
+        mask = torch.cat(
+            [self._prefix_mask.repeat_interleave(n, dim=0), real.repeat(len(lengths), 1)], dim=1
+        )
+        batch_cache = copy.deepcopy(self._prefix_cache)  # forward extends a cache in place
+        batch_cache.batch_repeat_interleave(n)
+        positions = torch.cat(
+            [torch.arange(length, length + width).expand(n, -1) for length in lengths]
+        )
         with torch.inference_mode():
             hidden = self.model.get_decoder()(
                 input_ids=ids,
@@ -295,14 +317,15 @@ class LanguageModelSentiment(SentimentModel):
                 past_key_values=batch_cache,
                 use_cache=True,
             ).last_hidden_state
-            last = hidden[torch.arange(len(texts)), torch.tensor([len(s) - 1 for s in suffixes])]
+            ends = torch.tensor([len(s) - 1 for s in suffixes] * len(lengths))
+            last = hidden[torch.arange(len(ends)), ends]
             # Only the label words' logits: the full vocabulary (262k for Gemma) would cost more
             # than the transformer itself.
             logits = last @ self._label_weights.T
             cap = getattr(self.model.config, "final_logit_softcapping", None)
             if cap:
                 logits = torch.tanh(logits / cap) * cap
-        return logits.float().softmax(dim=-1)
+        return logits.float().softmax(dim=-1).reshape(len(lengths), n, -1)
 
     def probabilities(self, texts: Sequence[str]) -> Any:
         """Calibrated ``[n, len(labels)]`` label probabilities, averaged over the prompts."""
@@ -310,11 +333,8 @@ class LanguageModelSentiment(SentimentModel):
         rows = []
         for start in range(0, len(texts), self.batch_size):
             batch = list(texts[start : start + self.batch_size])
-            per_prompt = []
-            for index, baseline in enumerate(self.baselines):
-                calibrated = self._label_probabilities(index, batch) / baseline
-                per_prompt.append(calibrated / calibrated.sum(dim=1, keepdim=True))
-            rows.append(torch.stack(per_prompt).mean(0))
+            calibrated = self._label_probabilities(batch) / self.baselines[:, None, :]
+            rows.append((calibrated / calibrated.sum(dim=2, keepdim=True)).mean(0))
         return torch.cat(rows) if rows else torch.zeros((0, len(self.labels)))
 
     def preprocess(self, texts: list[str]) -> list[str]:
