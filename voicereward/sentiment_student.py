@@ -68,6 +68,9 @@ DEV3_PATH = st.corpora.CORPORA_DIR / "sentiment_dev3.csv"
 # A fourth list, written the same way (2026-12-16, 23:41 session) before the generator was
 # revised against the third: it measures that revision fresh (198 kept of 371 candidates).
 DEV4_PATH = st.corpora.CORPORA_DIR / "sentiment_dev4.csv"
+# A fifth, written the same way (same session) before the generator was revised against the
+# fourth (210 kept of 316 candidates).
+DEV5_PATH = st.corpora.CORPORA_DIR / "sentiment_dev5.csv"
 
 # Hyperparameters (fixed before measuring on any evaluation list).
 # A shallower student is faster per phrase (through transformers' forward, 2026-12-16: 3 layers
@@ -169,6 +172,7 @@ def development_lists() -> dict[str, list[st.LabelledText]]:
         "dev2": st.load_heldout(DEV2_PATH),
         "dev3": st.load_heldout(DEV3_PATH),
         "dev4": st.load_heldout(DEV4_PATH),
+        "dev5": st.load_heldout(DEV5_PATH),
     }
 
 
