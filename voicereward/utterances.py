@@ -872,6 +872,102 @@ PERSONAL_SLOTS = {
     "number": ("one", "two", "three", "four", "five", "six", "ten", "twelve"),
     "name": ("sam", "robin", "chris", "maria", "lee", "kim", "taylor", "pat"),
 }
+# Fifth round, revised against the fourth development list (corpora/sentiment_dev4.csv).
+# "Hardly" and "barely" with the aimed-at state deny it (criticism), unlike "it hardly wobbled";
+# "dead" and "spot" intensify it.
+TARGET_DENIED = ("hardly {adj}", "barely {adj}", "it is hardly {adj}", "that is barely {adj}")
+TARGET_INTENSIFIED = ("dead {adj}", "dead {adj} now", "spot on {adj}", "bang on {adj}")
+# What did not happen, said with a quantifier or a person: praise.
+NOTHING_HAPPENED = (
+    "not one thing {moved}",
+    "not one {item} {fell}",
+    "nobody could have done {that} better",
+    "no one could do {that} better",
+    "you never let it {base}",
+    "you did not let it {base}",
+    "it did not {budge}",
+    "it did not {budge} at all",
+)
+NOTHING_SLOTS = {
+    "moved": ("moved", "fell", "slid off", "shifted", "fell off", "spilled"),
+    "item": ("cup", "plate", "book", "glass", "thing"),
+    "fell": ("fell", "slid", "moved", "tipped over", "fell off"),
+    "that": ("that", "it", "this"),
+    "base": ("tip", "tilt", "drop", "slip", "wobble", "sag", "dip", "slide"),
+    "budge": ("budge", "move", "shift", "slip", "sway", "rock"),
+}
+# A better state the trainer still wants ("could be smoother"): criticism.
+COULD_BE = ("could be {cmp}", "it could be {cmp}", "that could have been {cmp}", "{cmp} please")
+# Manner and degree corrections with "not so" ("not so hard"): the action was too much.
+NOT_SO = ("not so {much}", "not so {much} please", "gently not so {much}", "easy not so {much}")
+NOT_SO_WORDS = ("hard", "quick", "sudden", "jerky", "much", "far", "high", "low", "fast")
+# Timing: acting before or after the trainer is criticism.
+TIMING = (
+    "you {acted} {way} before i did",
+    "you {acted} {way} after me",
+    "you {acted} before i was ready",
+    "you were {way} too {early}",
+)
+TIMING_SLOTS = {
+    "acted": ("lifted", "moved", "turned", "lowered", "went", "stopped"),
+    "way": ("way", "much", "long", "well"),
+    "early": ("early", "late", "slow", "quick"),
+}
+# A judgement qualified by a better one: praise when the last word is praise.
+QUALIFIED_PRAISE = (
+    "not {top} but {fine}",
+    "{fine} but not {top}",
+    "not {top} but still {fine}",
+)
+QUALIFIED_SLOTS = {
+    "top": ("perfect", "ideal", "flawless", "brilliant", "amazing"),
+    "fine": ("good", "fine", "okay", "decent", "pretty good", "not bad"),
+}
+EXCLAMATIONS_POSITIVE_2 = ("hurray", "hurrah", "huzzah", "hooray hooray", "yeehaw", "woo hoo")
+MORE_NEGATIVE_IDIOMS_3 = (
+    "what a circus",
+    "what a shambles",
+    "what a farce",
+    "what a joke",
+    "a total shambles",
+    "a proper mess",
+)
+MORE_POSITIVE_IDIOMS_3 = (
+    "you have outdone yourself",
+    "you outdid yourself",
+    "that is exactly the {aim} i wanted",
+    "that is just the {aim} i wanted",
+    "exactly the right {aim}",
+)
+AIMS = ("height", "angle", "speed", "level", "pace", "position")
+# Questions, requests and greetings during the task: no judgement, whatever their verbs.
+TASK_QUESTIONS = (
+    "where should we {carry} it",
+    "where do we {carry} it",
+    "are you {holding} it",
+    "are you still {holding} it",
+    "tell me if it is {state}",
+    "let me know if it is {state}",
+    "we will need to {tilt} it {when} later",
+    "let us {carry} it {where}",
+    "good {daytime}",
+    "good {daytime} robot",
+    "hello {whom}",
+    "hi {whom}",
+    "give me a moment to {pause}",
+    "give me a minute to {pause}",
+)
+TASK_QUESTION_SLOTS = {
+    "carry": ("put", "take", "carry", "set", "put down", "set down"),
+    "holding": ("holding", "carrying", "lifting", "gripping"),
+    "state": ("heavy", "too heavy", "slipping", "getting heavy", "hot"),
+    "tilt": ("tilt", "turn", "lift", "rotate"),
+    "when": ("for the stairs", "at the door", "in the hallway", "round the corner"),
+    "where": ("here", "there", "over here", "by the door", "in the corner", "next to the sofa"),
+    "daytime": ("morning", "afternoon", "evening", "night"),
+    "whom": ("robot", "there", "everyone", "again"),
+    "pause": ("stretch", "rest", "breathe", "think", "catch my breath", "tie my shoe"),
+}
 FILLERS = ("uh", "um", "hmm", "er")
 
 
@@ -993,6 +1089,18 @@ def base_utterances(seed: int = 0) -> list[Utterance]:
     out += [Utterance(t, 1, "idiom") for t in MORE_POSITIVE_IDIOMS_2]
     out += [Utterance(t, -1, "idiom") for t in MORE_NEGATIVE_IDIOMS_2]
     out += _sampled(PERSONAL_REMARKS, PERSONAL_SLOTS, 6, 0, "neutral", rng)
+    # Fifth round, appended last for the same reason.
+    out += _frames(TARGET_DENIED, TARGET_STATES, -1, "negated", rng)
+    out += _frames(TARGET_INTENSIFIED, TARGET_STATES, 1, "praise", rng)
+    out += _sampled(NOTHING_HAPPENED, NOTHING_SLOTS, 8, 1, "action", rng)
+    out += _sampled(COULD_BE, {"cmp": STEADIER}, 9, -1, "hedge", rng)
+    out += _sampled(NOT_SO, {"much": NOT_SO_WORDS}, 8, -1, "correction", rng)
+    out += _sampled(TIMING, TIMING_SLOTS, 6, -1, "criticism", rng)
+    out += _sampled(QUALIFIED_PRAISE, QUALIFIED_SLOTS, 8, 1, "hedge", rng)
+    out += [Utterance(t, 1, "exclamation") for t in EXCLAMATIONS_POSITIVE_2]
+    out += [Utterance(t, -1, "idiom") for t in MORE_NEGATIVE_IDIOMS_3]
+    out += _sampled(MORE_POSITIVE_IDIOMS_3, {"aim": AIMS}, 6, 1, "idiom", rng)
+    out += _sampled(TASK_QUESTIONS, TASK_QUESTION_SLOTS, 6, 0, "neutral", rng)
     return out
 
 
