@@ -79,11 +79,12 @@ def test_negated_praise_is_criticism_and_negated_criticism_praise(examples):
 
 
 def test_the_same_word_takes_its_label_from_the_frame(examples):
-    # The fourth round's contrasts: a word that judges in one frame judges nothing, or the
-    # opposite, in another, so that no single word decides the sign.
+    # The fourth and fifth rounds' contrasts: a word that judges in one frame judges nothing,
+    # or the opposite, in another, so that no single word decides the sign.
     labels = {e.text: e.label for e in examples}
     assert labels["it is level now"] == 1 and labels["hold your corner level with mine"] == -1
     assert labels["it hardly wobbled"] == 1 and labels["it nearly wobbled"] == -1
+    assert labels["barely level"] == -1 and labels["dead flat"] == 1
     assert labels["it is too slow"] == -1 and labels["the room is too warm"] == 0
     assert labels["never jerk it like that"] == -1
     assert labels["again but smoother"] == -1 and labels["let me get a firmer hold"] == 0

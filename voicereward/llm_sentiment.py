@@ -15,7 +15,7 @@ the sets are averaged, and the score is ``p(positive) - p(negative)``, as for th
 Speed: the example prefixes of the three prompts run once at load, as one left-padded batch;
 their key/value cache is then reused for every batch of texts, so a text costs only its own
 ~10 tokens, and the three prompts read it in one forward pass (one pass per prompt read the
-weights three times: 2.4x slower for one text).
+weights three times: one text alone took 423-429 ms that way, 292-296 ms this way, on 2 cores).
 
 Models (:data:`LANGUAGE_MODELS`) ship as GGUF files in PyPI wheels. Before loading, the file's
 size and sha256 are checked; transformers (with the ``gguf`` package) de-quantises it once, and

@@ -289,13 +289,18 @@ def _frozen_outputs(encoder: SentenceEncoder, texts: Sequence[str], frozen: int)
     """Hidden states after the embedding and the lower ``frozen`` layers, one tensor per text."""
     torch = encoder._torch
     model = encoder.model
+    layers = model.encoder.layer
     outputs = []
-    with torch.inference_mode():
-        for start in range(0, len(texts), 128):
-            tokens = encoder.tokenize(texts[start : start + 128])
-            states = model(**tokens, output_hidden_states=True).hidden_states[frozen]
-            for row, mask in zip(states, tokens["attention_mask"], strict=True):
-                outputs.append(row[: int(mask.sum())].clone())
+    model.encoder.layer = layers[:frozen]  # the layers above are trained later, not run here
+    try:
+        with torch.inference_mode():
+            for start in range(0, len(texts), 128):
+                tokens = encoder.tokenize(texts[start : start + 128])
+                states = model(**tokens, output_hidden_states=True).hidden_states[frozen]
+                for row, mask in zip(states, tokens["attention_mask"], strict=True):
+                    outputs.append(row[: int(mask.sum())].clone())
+    finally:
+        model.encoder.layer = layers
     return outputs
 
 
