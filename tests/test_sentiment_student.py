@@ -198,3 +198,23 @@ def test_a_shallower_student_keeps_only_the_layers_it_was_trained_on(tmp_path, m
     model = student.StudentModel(weights_path=out)
     assert len(model.encoder.model.encoder.layer) == 2 == len(model.encoder._lean.layers)
     assert -1.0 <= model.score("good job") <= 1.0
+
+
+def test_train_command_shows_development_figures_not_evaluation_ones(monkeypatch, tmp_path):
+    # A candidate is judged on the development lists; its evaluation figures stay in the
+    # metadata so that whoever trains it does not see them before deciding.
+    from click.testing import CliRunner
+
+    from voicereward.cli import main
+
+    meta = {
+        "training_set": {"utterances": 12},
+        "accuracy": {"dataset": 0.123, "heldout": 0.456, "task_feedback": 0.789},
+        "development_accuracy": {"dev": 0.901, "dev5": 0.902},
+    }
+    monkeypatch.setattr(student, "train", lambda **kwargs: meta)
+    out = tmp_path / "student.safetensors"
+    result = CliRunner().invoke(main, ["sentiment", "train", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "dev 0.901" in result.output and "dev5 0.902" in result.output
+    assert not any(f"{v:.3f}" in result.output for v in meta["accuracy"].values())

@@ -444,11 +444,13 @@ def sentiment_train_command(
             [e.text for e in examples], load_sentiment("llm"), progress=click.echo
         )
     meta = sentiment_student.train(out=out, seed=seed, progress=click.echo)
-    accuracy = meta["accuracy"]
+    # Only the development lists' figures: whoever trains a candidate decides on those, and
+    # should not see the evaluation lists' before deciding (they are in the .json's "accuracy").
+    development = ", ".join(f"{k} {v:.3f}" for k, v in meta["development_accuracy"].items())
     click.echo(
         f"wrote {out or STUDENT_PATH} (+ .json): {meta['training_set']['utterances']} texts; "
-        f"dataset {accuracy['dataset']:.3f}, held-out {accuracy['heldout']:.3f}, "
-        f"task feedback {accuracy['task_feedback']:.3f}"
+        f"development lists: {development} (evaluation lists: 'accuracy' in the .json, or "
+        "eval/sentiment_bench.py)"
     )
 
 
