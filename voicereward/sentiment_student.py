@@ -66,7 +66,7 @@ DEV2_PATH = st.corpora.CORPORA_DIR / "sentiment_dev2.csv"
 # dropped before any scoring (107 of 271), so excluding it changes no training text.
 DEV3_PATH = st.corpora.CORPORA_DIR / "sentiment_dev3.csv"
 # A fourth list, written the same way (2026-12-16, 23:41 session) before the generator was
-# revised against the third: it measures that revision fresh (198 kept of 371 candidates).
+# revised against the third: it measures that revision fresh (198 kept of 372 candidates).
 DEV4_PATH = st.corpora.CORPORA_DIR / "sentiment_dev4.csv"
 # A fifth, written the same way (same session) before the generator was revised against the
 # fourth (210 kept of 316 candidates).
