@@ -759,7 +759,7 @@ MATCHING_SLOTS = {
     "side": ("side", "end", "corner", "edge"),
     "higher": ("higher", "lower", "halfway", "a bit higher", "a little lower"),
     "keep": ("hold", "keep", "bring", "get", "put"),
-    "updown": ("up", "down"),
+    "updown": UPDOWN,
 }
 RETRY_BETTER = (
     "do that over but {cmp}",
