@@ -1,10 +1,13 @@
 """Benchmark: runs per minute, one seed at a time (dqn.train) vs batched (train_ensemble).
 
 Both train the same kind of run (Table 3 defaults, Adam, baseline schedule, the default
-rendered images) for ``--episodes`` episodes, in this one process on one torch thread:
+rendered images) for ``--episodes`` episodes, in this one process:
 
-1. sequential: ``--sequential-runs`` runs of :func:`voicereward.dqn.train`, one after another;
-2. batched: ``--batch`` runs at once with :func:`voicereward.ensemble.train_ensemble`.
+1. sequential: ``--sequential-runs`` runs of :func:`voicereward.dqn.train`, one after another,
+   on one torch thread;
+2. batched: ``--batch`` runs at once with :func:`voicereward.ensemble.train_ensemble`, on
+   ``--threads`` torch threads (``voicereward experiment`` uses all cores in one process on
+   2 cores: ``--threads 2`` measures that; its wall-clock projection is the one to read).
 
 It reports runs per minute and transitions (steps) per second of each, by wall clock and by
 the CPU time the process got (the fairer figure while other processes compete for the cores),
@@ -14,7 +17,7 @@ rate). Projections use the measured steps per episode, which overstates later ep
 the policy balances the table in one step; slow learners (Adadelta at lr 0.001) take more.
 It prints the load average before, between and after.
 
-Run: ``python eval/experiment_bench.py [--episodes 1000] [--batch 64] [--out bench.json]``.
+Run: ``python eval/experiment_bench.py [--episodes 1000] [--batch 64] [--threads 1] [--out F]``.
 """
 
 from __future__ import annotations
@@ -45,11 +48,11 @@ def bench_sequential(runs: int, episodes: int, images) -> dict:
     return _rates(runs, episodes, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
-def bench_batched(runs: int, episodes: int, images) -> dict:
-    """``runs`` runs at once in one ensemble."""
+def bench_batched(runs: int, episodes: int, images, threads: int = 1) -> dict:
+    """``runs`` runs at once in one ensemble, on ``threads`` torch threads."""
     configs = [DQNConfig(episodes=episodes, seed=seed) for seed in range(runs)]
     wall, cpu = time.perf_counter(), time.process_time()
-    steps = sum(r.steps for r in train_ensemble(configs, images=images))
+    steps = sum(r.steps for r in train_ensemble(configs, images=images, threads=threads))
     return _rates(runs, episodes, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
@@ -80,6 +83,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000, help="episodes per run")
     parser.add_argument("--sequential-runs", type=int, default=2, help="runs of dqn.train")
     parser.add_argument("--batch", type=int, default=64, help="runs in the batched ensemble")
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch threads of the batched ensemble"
+    )
     parser.add_argument("--out", default=None, help="also write the JSON report here")
     args = parser.parse_args()
 
@@ -87,7 +93,8 @@ def main() -> None:
     report = {"cpu_count": os.cpu_count(), "load_average_before": load_average()}
     report["sequential"] = bench_sequential(args.sequential_runs, args.episodes, images)
     report["load_average_between"] = load_average()
-    report["batched"] = bench_batched(args.batch, args.episodes, images)
+    report["batched"] = bench_batched(args.batch, args.episodes, images, args.threads)
+    report["batched"]["threads"] = args.threads
     report["load_average_after"] = load_average()
     for rate in ("runs_per_minute", "runs_per_cpu_minute"):
         report[f"speedup_{rate}"] = round(report["batched"][rate] / report["sequential"][rate], 2)

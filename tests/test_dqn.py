@@ -20,6 +20,7 @@ from voicereward.dqn import (
 from voicereward.env import ImageConfig, TableTaskConfig, load_images
 from voicereward.errors import UserError
 from voicereward.feedback import OracleTrainer
+from voicereward.fused_adadelta import FusedAdadelta
 
 # The "easy image setting": one clean canonical view per state (like SB3's identity env).
 EASY = TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=4, nuisance=0.0))
@@ -61,7 +62,7 @@ def test_each_optimizer_name_builds_its_torch_optimizer_with_the_learning_rate()
         "sgd": torch.optim.SGD,
         "adam": torch.optim.Adam,
         "adagrad": torch.optim.Adagrad,
-        "adadelta": torch.optim.Adadelta,
+        "adadelta": FusedAdadelta,  # torch's Adadelta, its update compiled for large tensors
     }
     assert OPTIMIZERS == tuple(expected)
     for name, kind in expected.items():

@@ -8,7 +8,13 @@ import pytest
 import torch
 
 from voicereward.dqn import OPTIMIZERS, DQNConfig, QNetwork, train
-from voicereward.ensemble import StackedQNetworks, check_compatible, train_ensemble
+from voicereward.ensemble import (
+    StackedQNetworks,
+    _gather_patches,
+    _unfold,
+    check_compatible,
+    train_ensemble,
+)
 from voicereward.env import ImageConfig, TableTaskConfig, load_images
 from voicereward.errors import UserError
 from voicereward.feedback import TextTrainer
@@ -126,3 +132,37 @@ def test_runs_on_different_image_sets_share_an_ensemble_and_equal_their_runs_alo
         alone = train(config)
         assert_same_run(together, alone)
         assert together.per_state_accuracy == alone.per_state_accuracy
+
+
+def test_the_thread_count_changes_no_result():
+    # train_ensemble(threads=...) is a speed setting: one member's arithmetic never mixes
+    # with another's, so two threads give the same bits as one.
+    configs = grid_runs("adam", episodes=30)
+    one, two = (
+        train_ensemble(configs, [trainer_for(c) for c in configs], IMAGES, threads=n)
+        for n in (1, 2)
+    )
+    for a, b in zip(one, two, strict=True):
+        assert a.steps == b.steps
+        assert np.array_equal(a.episode_losses, b.episode_losses)
+        for name, weight in a.q_network.state_dict().items():
+            assert torch.equal(b.q_network.state_dict()[name], weight)
+
+
+@pytest.mark.parametrize(
+    "conv",
+    [
+        torch.nn.Conv2d(8, 16, kernel_size=3, stride=2),
+        torch.nn.Conv2d(3, 4, kernel_size=(3, 2), stride=(1, 2), padding=(1, 2), dilation=(2, 1)),
+    ],
+    ids=["network", "padded"],
+)
+def test_gathered_patches_equal_unfold_and_its_gradient(conv):
+    inputs = torch.randn(5, conv.in_channels, 14, 19, dtype=torch.float64, requires_grad=True)
+    unfolded = _unfold(inputs, conv)
+    gathered = _gather_patches(inputs, conv)
+    assert torch.equal(gathered, unfolded)
+    weights = torch.randn_like(unfolded)
+    (grad_unfold,) = torch.autograd.grad((unfolded * weights).sum(), inputs)
+    (grad_gather,) = torch.autograd.grad((gathered * weights).sum(), inputs)
+    torch.testing.assert_close(grad_gather, grad_unfold)

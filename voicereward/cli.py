@@ -320,7 +320,8 @@ _workers_option = click.option(
     "--workers",
     default=None,
     type=click.IntRange(min=1),
-    help="Local processes; 1 trains in this process [default: all cores].",
+    help="Local processes, each using cores/workers torch threads; 1 trains in this process "
+    "[default: one per two cores].",
 )
 
 
@@ -1130,9 +1131,10 @@ def _load_average() -> str:
 @_workers_option
 @click.option(
     "--batch-size",
-    default=64,
-    show_default=True,
-    help="At most this many runs of one optimizer trained together as one batched ensemble.",
+    default=None,
+    type=click.IntRange(min=1),
+    help="At most this many runs of one optimizer trained together as one batched ensemble "
+    "[default: 150, so each optimizer's runs of the paper's grid train together].",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the settings as JSON; no progress.")
 @click.pass_context
@@ -1158,7 +1160,7 @@ def experiment_command(
     backend: str,
     address: str | None,
     workers: int | None,
-    batch_size: int,
+    batch_size: int | None,
     as_json: bool,
 ) -> None:
     """Reproduce the paper's Tables 4 and 5 and Figure 3: train the grid, write the report.
@@ -1309,9 +1311,9 @@ def experiment_command(
 @_workers_option
 @click.option(
     "--batch-size",
-    default=64,
-    show_default=True,
-    help="At most this many runs of one optimizer (any levels) trained together.",
+    default=None,
+    type=click.IntRange(min=1),
+    help="At most this many runs of one optimizer (any levels) trained together [default: 150].",
 )
 @friendly_errors
 def experiment_sweep_command(
@@ -1325,7 +1327,7 @@ def experiment_sweep_command(
     out: str,
     report_only: bool,
     workers: int | None,
-    batch_size: int,
+    batch_size: int | None,
 ) -> None:
     """Baseline convergence vs image nuisance, judged on held-out and training images; picks
     the condition whose baseline rates are closest to the paper's."""
@@ -1423,9 +1425,9 @@ def experiment_sweep_command(
 @_workers_option
 @click.option(
     "--batch-size",
-    default=64,
-    show_default=True,
-    help="At most this many runs of one optimizer trained together.",
+    default=None,
+    type=click.IntRange(min=1),
+    help="At most this many runs of one optimizer trained together [default: 150].",
 )
 @friendly_errors
 def experiment_feedback_errors_command(
@@ -1441,7 +1443,7 @@ def experiment_feedback_errors_command(
     store_path: str | None,
     report_only: bool,
     workers: int | None,
-    batch_size: int,
+    batch_size: int | None,
 ) -> None:
     """What wrong feedback costs: Consec-VF with the oracle, the voice pipeline (clean, 10 dB,
     10 dB gated) and sign-flipping trainers, with the wrong-sign feedbacks each gave."""

@@ -51,6 +51,7 @@ from torch import nn
 from voicereward.env import TableBalancingEnv, TableTaskConfig, load_images, optimal_action
 from voicereward.errors import UserError
 from voicereward.feedback import FeedbackSchedule, FeedbackTrainer
+from voicereward.fused_adadelta import FusedAdadelta
 from voicereward.images import IMAGE_SHAPE, STATES, ImageBank, TableImages
 
 OPTIMIZERS = ("sgd", "adam", "adagrad", "adadelta")
@@ -179,7 +180,8 @@ class QNetwork(nn.Module):
 
 def make_optimizer(name: str, parameters, learning_rate: float) -> torch.optim.Optimizer:
     """One of :data:`OPTIMIZERS`, with torch's fused kernel where it has one (much faster for
-    the many tiny steps here; same arithmetic)."""
+    the many tiny steps here; same arithmetic), and Adadelta's update compiled for the large
+    stacked tensors of a batched ensemble (:mod:`voicereward.fused_adadelta`)."""
     if name == "sgd":
         return torch.optim.SGD(parameters, lr=learning_rate, fused=True)
     if name == "adam":
@@ -187,7 +189,7 @@ def make_optimizer(name: str, parameters, learning_rate: float) -> torch.optim.O
     if name == "adagrad":
         return torch.optim.Adagrad(parameters, lr=learning_rate, fused=True)
     if name == "adadelta":
-        return torch.optim.Adadelta(parameters, lr=learning_rate)
+        return FusedAdadelta(parameters, lr=learning_rate)
     raise UserError(f"unknown optimizer {name!r}; use one of {OPTIMIZERS}")
 
 

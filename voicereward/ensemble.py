@@ -41,6 +41,7 @@ no periodic evaluation (``replay_size=0``, ``eval_every=0``, the paper's setting
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -189,7 +190,7 @@ class StackedQNetworks:
         for index, (_, module, tensors) in enumerate(self.layers):
             if isinstance(module, nn.Conv2d):
                 use_given = index == 0 and first_patches is not None
-                patches = first_patches if use_given else _unfold(hidden, module)
+                patches = first_patches if use_given else _gather_patches(hidden, module)
                 hidden, size = _stacked_conv2d(patches, size, tensors[0], tensors[1], module)
             elif isinstance(module, _CHANNELWISE):
                 hidden = module(hidden)
@@ -235,6 +236,39 @@ def _unfold(inputs: torch.Tensor, like: nn.Conv2d) -> torch.Tensor:
     return F.unfold(
         inputs, like.kernel_size, dilation=like.dilation, padding=like.padding, stride=like.stride
     )
+
+
+def _gather_patches(inputs: torch.Tensor, like: nn.Conv2d) -> torch.Tensor:
+    """The same patches as :func:`_unfold`, gathered with a fixed index.
+
+    For the small maps between layers this is ~6x faster than ``F.unfold`` on 2 cores, and
+    its backward (``index_add``) ~2x faster than ``F.fold`` (measured for 64 members).
+    """
+    pad_h, pad_w = like.padding
+    if pad_h or pad_w:
+        inputs = F.pad(inputs, (pad_w, pad_w, pad_h, pad_h))
+    members, channels, height, width = inputs.shape
+    index = _patch_index(channels, height, width, like.kernel_size, like.dilation, like.stride)
+    gathered = inputs.reshape(members, -1).index_select(1, index.view(-1))
+    return gathered.view(members, *index.shape)
+
+
+@functools.lru_cache(maxsize=32)
+def _patch_index(
+    channels: int,
+    height: int,
+    width: int,
+    kernel: tuple[int, int],
+    dilation: tuple[int, int],
+    stride: tuple[int, int],
+) -> torch.Tensor:
+    """Where each entry of ``F.unfold``'s output ``(C * kh * kw, L)`` comes from in the
+    flattened ``(C, H, W)`` input: the unfold of the input's own positions."""
+    positions = torch.arange(channels * height * width, dtype=torch.float64)
+    patches = F.unfold(
+        positions.view(1, channels, height, width), kernel, dilation=dilation, stride=stride
+    )
+    return patches[0].long()
 
 
 def _stacked_conv2d(
@@ -309,7 +343,8 @@ class _RunStreams:
 
     def show(self, state_index: int) -> int:
         """The environment's draw of an image of a state (TableBalancingEnv._show)."""
-        return int(self.env_rng.choice(self.indices_by_state[state_index]))
+        indices = self.indices_by_state[state_index]
+        return int(indices[self.env_rng.integers(len(indices))])
 
     def reset(self) -> tuple[int, int]:
         """The environment's reset: a uniform start state and an image of it."""
@@ -360,6 +395,7 @@ def train_ensemble(
     trainers: Sequence[FeedbackTrainer | None] | None = None,
     images: TableImages | Mapping[ImageConfig, TableImages] | None = None,
     on_episodes: Callable[[int], None] | None = None,
+    threads: int | None = None,
 ) -> list[TrainResult]:
     """Train several runs at once; each result equals ``dqn.train(config, trainer, images)``.
 
@@ -370,6 +406,11 @@ def train_ensemble(
         ``task.images``
     :param on_episodes: called with the number of episodes finished (over all runs) since the
         previous call, for a progress display
+    :param threads: torch's intra-op threads for the ensemble (default: the runs'
+        ``torch_threads``). Speed only: a member's arithmetic never mixes with another's, so
+        the results do not depend on it (checked bit for bit in the tests). One process with
+        two threads trained more runs per second on 2 cores than two one-thread processes,
+        which compete for the shared cache.
     :return: one :class:`~voicereward.dqn.TrainResult` per run, in order. ``seconds`` is the
         ensemble's training wall time divided by the number of runs (each run's share)
     """
@@ -443,7 +484,7 @@ def train_ensemble(
     finished: list[QNetwork | None] = [None] * size
 
     previous_threads = torch.get_num_threads()
-    torch.set_num_threads(first.torch_threads)
+    torch.set_num_threads(threads or first.torch_threads)
     start = time.perf_counter()
     tick = 0
     try:
@@ -513,7 +554,8 @@ def train_ensemble(
                     state[k], obs[k] = streams[run].reset()
             restarted = np.flatnonzero(ended & active)
             if restarted.size:  # their new first images
-                obs_patches[restarted] = patches[torch.from_numpy(obs[restarted])]
+                new_first = patches.index_select(0, torch.from_numpy(obs[restarted]))
+                obs_patches.index_copy_(0, torch.from_numpy(restarted), new_first)
             if on_episodes is not None and ended.any():
                 on_episodes(int(ended.sum()))
             if active.any() and active.sum() <= len(active) // 2:

@@ -97,7 +97,7 @@ def run_feedback_errors(
     optimizers: Sequence[str] = ("adam", "sgd"),
     eval_split: str = "test",
     workers: int | None = None,
-    batch_size: int = 64,
+    batch_size: int | None = None,
     compute: bool = True,
     on_condition: Callable[[str], None] | None = None,
     on_progress: Callable[[int, int, int], None] | None = None,

@@ -92,7 +92,7 @@ def run_sweep(
     store: ResultStore,
     base: DQNConfig | None = None,
     workers: int | None = None,
-    batch_size: int = 64,
+    batch_size: int | None = None,
     on_progress: Callable[[int, int, int], None] | None = None,
 ) -> tuple[dict[str, list[RunRecord]], int]:
     """Train the sweep's missing runs (local process pool); its records per split, and how

@@ -80,7 +80,14 @@ both, and each split's verdict is stored under its own key."""
 # Files whose code decides a run's outcome (their hash is stored with each run, for audit)
 # and the voice pipeline's files (their hash is stored with the clip cache).
 _PACKAGE_DIR = package_path()
-TRAINING_SOURCES = ("dqn.py", "env.py", "images.py", "feedback.py", "ensemble.py")
+TRAINING_SOURCES = (
+    "dqn.py",
+    "env.py",
+    "images.py",
+    "feedback.py",
+    "ensemble.py",
+    "fused_adadelta.py",
+)
 PIPELINE_SOURCES = ("reward.py", "sentiment.py", "tts.py", "audio.py", "vad.py", "asr")
 
 
@@ -216,6 +223,11 @@ def run_key(config: DQNConfig, source_fingerprint: dict[str, Any], eval_split: s
         fields["eval_split"] = eval_split
     canonical = json.dumps(fields, sort_keys=True, default=str)
     return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+# Runs per ensemble: big enough for the whole of one optimizer's share of the paper's grid
+# (90 runs) and of the difficulty sweep (70), so each trains as one ensemble.
+DEFAULT_BATCH_SIZE = 150
 
 
 def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> list[list[RunSpec]]:
@@ -500,6 +512,7 @@ class BatchJob:
     keys: list[dict[str, str]]
     source: FeedbackSource
     code_fingerprint: str
+    threads: int = 1
 
 
 class _Tally:
@@ -567,7 +580,7 @@ def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
     ]
     images = {c.task.images: _worker_images(c.task.images) for c in configs}
     report = _Throttled(progress)
-    results = train_ensemble(configs, trainers, images, on_episodes=report)
+    results = train_ensemble(configs, trainers, images, on_episodes=report, threads=job.threads)
     report.flush()
     train_inputs = {
         image_config: results[0].q_network.preprocess(torch.from_numpy(np.array(s.train.images)))
@@ -718,7 +731,7 @@ def run_experiment(
     base: DQNConfig | None = None,
     backend: str = "local",
     workers: int | None = None,
-    batch_size: int = 64,
+    batch_size: int | None = None,
     address: str | None = None,
     source: FeedbackSource | None = None,
     on_progress: Callable[[int, int, int], None] | None = None,
@@ -733,8 +746,12 @@ def run_experiment(
     :param store: where finished runs go, one transaction each, as they finish
     :param base: hyperparameters shared by every run (default: Table 3)
     :param backend: ``local`` (process pool) or ``ray``
-    :param workers: local processes (default: all cores)
-    :param batch_size: at most this many runs per ensemble
+    :param workers: local processes (default: one per two cores); each trains with
+        ``cores // workers`` torch threads. On 2 cores one process with two threads trained
+        the grid faster than two one-thread processes, which compete for the shared cache
+    :param batch_size: at most this many runs per ensemble (default
+        :data:`DEFAULT_BATCH_SIZE`; per-run cost falls with the
+        ensemble's size up to ~150 runs on 2 cores, then rises as the stacks outgrow the cache)
     :param address: Ray cluster address (``ray`` backend; default: start a local instance)
     :param source: the feedback source of the grid's trainer kind (built if not given)
     :param on_progress: called with (runs done, runs in all, episodes done since last call)
@@ -778,12 +795,16 @@ def run_experiment(
             on_progress(done, total, episodes)
 
     if todo:
-        workers = workers or os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+        workers = workers or max(1, cores // 2)
+        threads = max(1, cores // workers) if backend == "local" else 1
         key_of = dict(todo)
         code = training_code_fingerprint()
         jobs = [
-            BatchJob(base, batch, [key_of[s] for s in batch], source, code)
-            for batch in split_batches([s for s, _ in todo], batch_size, workers)
+            BatchJob(base, batch, [key_of[s] for s in batch], source, code, threads)
+            for batch in split_batches(
+                [s for s, _ in todo], batch_size or DEFAULT_BATCH_SIZE, workers
+            )
         ]
         if backend == "local" and workers == 1:
             _run_in_process(jobs, on_records, on_episodes)
