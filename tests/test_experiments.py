@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from voicereward import experiments
 from voicereward.cli import main
 from voicereward.dqn import DQNConfig, train
 from voicereward.env import ImageConfig, TableTaskConfig, load_images
@@ -111,6 +112,34 @@ def test_batches_hold_one_optimizer_and_keep_every_worker_busy():
     assert sorted(map(repr, (s for b in batches for s in b))) == sorted(map(repr, specs))
     assert all(len({s.optimizer for s in b}) == 1 and len(b) <= 4 for b in batches)
     assert len(split_batches(plan_grid(2, 10, ["sgd"], ["none"]), 32, workers=2)) == 2
+
+
+@pytest.mark.parametrize(
+    ("cores", "workers", "processes", "threads"), [(2, None, 1, 2), (8, None, 4, 2), (8, 8, 8, 1)]
+)
+def test_by_default_each_optimizer_trains_as_one_ensemble_on_two_threads_per_process(
+    tmp_path, monkeypatch, cores, workers, processes, threads
+):
+    # What the default layout hands out, without training: processes and threads per core,
+    # and the paper's 90 runs of one optimizer in one ensemble.
+    seen = {}
+
+    def capture(jobs, *args):
+        seen["processes"] = args[0] if len(args) == 3 else 1
+        seen["jobs"] = jobs
+
+    monkeypatch.setattr(experiments.os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(experiments, "_run_local", capture)
+    monkeypatch.setattr(experiments, "_run_in_process", capture)
+    specs = plan_grid(30, 10, ["sgd"], ["none", "consec", "prdc"])
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        run_experiment(specs, store, TINY, workers=workers, source=ORACLE)
+    assert seen["processes"] == processes
+    assert {job.threads for job in seen["jobs"]} == {threads}
+    sizes = [len(job.specs) for job in seen["jobs"]]
+    assert sum(sizes) == 90
+    if processes == 1:
+        assert sizes == [90]
 
 
 # --- the store --------------------------------------------------------------------------------
