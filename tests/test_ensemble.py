@@ -138,10 +138,18 @@ def test_the_thread_count_changes_no_result():
     # train_ensemble(threads=...) is a speed setting: one member's arithmetic never mixes
     # with another's, so two threads give the same bits as one.
     configs = grid_runs("adam", episodes=30)
+    seen_threads = set()
+
+    def counting(config):  # a trainer that also notes the thread count it is called under
+        trainer = trainer_for(config)
+        if trainer is None:
+            return None
+        return lambda reached: seen_threads.add(torch.get_num_threads()) or trainer(reached)
+
     one, two = (
-        train_ensemble(configs, [trainer_for(c) for c in configs], IMAGES, threads=n)
-        for n in (1, 2)
+        train_ensemble(configs, [counting(c) for c in configs], IMAGES, threads=n) for n in (1, 2)
     )
+    assert seen_threads == {1, 2}
     for a, b in zip(one, two, strict=True):
         assert a.steps == b.steps
         assert np.array_equal(a.episode_losses, b.episode_losses)

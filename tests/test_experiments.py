@@ -123,14 +123,15 @@ def test_by_default_each_optimizer_trains_as_one_ensemble_on_two_threads_per_pro
     # What the default layout hands out, without training: processes and threads per core,
     # and the paper's 90 runs of one optimizer in one ensemble.
     seen = {}
-
-    def capture(jobs, *args):
-        seen["processes"] = args[0] if len(args) == 3 else 1
-        seen["jobs"] = jobs
-
     monkeypatch.setattr(experiments.os, "cpu_count", lambda: cores)
-    monkeypatch.setattr(experiments, "_run_local", capture)
-    monkeypatch.setattr(experiments, "_run_in_process", capture)
+    monkeypatch.setattr(
+        experiments,
+        "_run_local",
+        lambda jobs, workers, *_: seen.update(jobs=jobs, processes=workers),
+    )
+    monkeypatch.setattr(
+        experiments, "_run_in_process", lambda jobs, *_: seen.update(jobs=jobs, processes=1)
+    )
     specs = plan_grid(30, 10, ["sgd"], ["none", "consec", "prdc"])
     with ResultStore(tmp_path / "runs.sqlite") as store:
         run_experiment(specs, store, TINY, workers=workers, source=ORACLE)

@@ -241,7 +241,7 @@ def _unfold(inputs: torch.Tensor, like: nn.Conv2d) -> torch.Tensor:
 def _gather_patches(inputs: torch.Tensor, like: nn.Conv2d) -> torch.Tensor:
     """The same patches as :func:`_unfold`, gathered with a fixed index.
 
-    For the small maps between layers this is ~6x faster than ``F.unfold`` on 2 cores, and
+    For the small maps between layers this is ~6x faster than ``F.unfold`` on one thread, and
     its backward (``index_add``) ~2x faster than ``F.fold`` (measured for 64 members).
     """
     pad_h, pad_w = like.padding

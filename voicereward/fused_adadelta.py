@@ -5,7 +5,7 @@ as eight elementwise operations, each a pass over the parameter, gradient and st
 On the stacked weights of a batched ensemble (:mod:`voicereward.ensemble`; 60 runs hold 3.3 M
 weights in their first linear layer) that is memory bound: measured on 2 cores, 40 ms per
 step for that tensor eagerly and 4.7 ms compiled by inductor into one loop (so Adadelta took
-~45% of an ensemble's time per transition, against ~20% for fused Adam).
+~45% of an ensemble's time per transition, against ~16% for fused Adam).
 
 :class:`FusedAdadelta` is :class:`torch.optim.Adadelta` (same state, same defaults) whose
 step compiles :func:`adadelta_update` for tensors of at least ``compile_min_size`` elements.
@@ -27,7 +27,8 @@ log = logging.getLogger(__name__)
 
 COMPILE_MIN_SIZE = 1 << 20
 """Tensors smaller than this (a single network: 57 k weights) are updated eagerly: compiling
-costs ~40 s once per process and its call overhead outweighs the gain on small tensors."""
+cost 37 s the first time on a machine (inductor then caches it on disk; a new process still
+traces it, a few seconds) and its call overhead outweighs the gain on small tensors."""
 
 
 def adadelta_update(
