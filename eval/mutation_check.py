@@ -234,6 +234,13 @@ MUTATIONS = (
         "real.repeat(len(lengths), 1)]",
         ("tests/test_llm_sentiment.py", "-k", "cached"),
     ),
+    Mutation(
+        "the fitted label offsets are ignored",
+        "voicereward/llm_sentiment.py",
+        "(raw.clamp_min(1e-12).log() + self.label_offsets[:, None, :]).softmax(2)",
+        "raw.clamp_min(1e-12).log().softmax(2)",
+        ("tests/test_llm_prompts.py", "-k", "offsets_replace"),
+    ),
 )
 
 

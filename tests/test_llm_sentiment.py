@@ -11,25 +11,16 @@ import importlib.util
 
 import pytest
 import torch
+from llm_helpers import save_tiny_lm
 
 from voicereward import llm_sentiment
 from voicereward.llm_sentiment import LanguageModelSentiment, verify_file
-from voicereward.sentiment import SentimentModelError, default_encoder_path, load_sentiment
+from voicereward.sentiment import SentimentModelError, load_sentiment
 
 
 @pytest.fixture(scope="module")
 def tiny_lm_dir(tmp_path_factory):
-    from transformers import AutoTokenizer, GPT2Config, GPT2LMHeadModel
-
-    folder = tmp_path_factory.mktemp("tiny-lm")
-    tokenizer = AutoTokenizer.from_pretrained(default_encoder_path())  # any local tokenizer
-    torch.manual_seed(0)
-    config = GPT2Config(
-        vocab_size=tokenizer.vocab_size, n_positions=512, n_embd=32, n_layer=2, n_head=2
-    )
-    GPT2LMHeadModel(config).save_pretrained(folder)
-    tokenizer.save_pretrained(folder)
-    return folder
+    return save_tiny_lm(tmp_path_factory.mktemp("tiny-lm"))
 
 
 @pytest.fixture(scope="module")

@@ -437,12 +437,14 @@ def sentiment_train_command(
         )
         return
     from voicereward import sentiment_student
-    from voicereward.sentiment import STUDENT_PATH, load_sentiment
+    from voicereward.sentiment import STUDENT_PATH
 
     if label_with_teacher:
         examples, _ = sentiment_student.training_examples(seed)
+        from voicereward.llm_sentiment import teacher
+
         sentiment_student.label_with_teacher(
-            [e.text for e in examples], load_sentiment("llm"), progress=click.echo
+            [e.text for e in examples], teacher(), progress=click.echo
         )
     meta = sentiment_student.train(out=out, seed=seed, progress=click.echo)
     # Only the development lists' figures: whoever trains a candidate decides on those, and
@@ -452,6 +454,29 @@ def sentiment_train_command(
         f"wrote {out or STUDENT_PATH} (+ .json): {meta['training_set']['utterances']} texts; "
         f"development lists: {development} (evaluation lists: 'accuracy' in the .json, or "
         "eval/sentiment_bench.py)"
+    )
+
+
+@sentiment.command("llm-prompts")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Where to write the prompt file. Default: the package's "
+    "voicereward/data/llm_prompts.json.",
+)
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the draws.")
+@friendly_errors
+def sentiment_llm_prompts_command(out: str | None, seed: int) -> None:
+    """Rebuild the llm backend's many-shot prompts and label offsets (Gemma 3 270M; needs the
+    llm extra; minutes on 2 cores)."""
+    from voicereward import llm_prompts
+
+    record = llm_prompts.build(out=out or llm_prompts.PROMPT_FILE, seed=seed, progress=click.echo)
+    development = ", ".join(f"{k} {v:.3f}" for k, v in record["development_accuracy"].items())
+    click.echo(
+        f"wrote {out or llm_prompts.PROMPT_FILE}: {len(record['prompts'])} prompts of "
+        f"{len(record['prompts'][0]['examples'])} examples; development lists: {development}"
     )
 
 

@@ -6,11 +6,16 @@ comes from its next-token probabilities of the three label words, not from gener
     Feedback: <example>\\nSentiment: positive\\n\\n ... Feedback: <text>\\nSentiment:
 
 Few-shot reading is known to depend on the chosen examples and to carry a label bias (Zhao et
-al. 2021, "Calibrate before use"). So the model is read with :data:`PROMPTS`, three
-independent sets of six examples (two per label, none taken from an evaluation list), and each
-set is *contextually calibrated*: its label probabilities are divided by those it gives to
-content-free inputs (:data:`CONTENT_FREE`) and renormalised. The calibrated probabilities of
-the sets are averaged, and the score is ``p(positive) - p(negative)``, as for the default model.
+al. 2021, "Calibrate before use"). So the model is read with several prompts, each calibrated,
+and their calibrated probabilities are averaged; the score is ``p(positive) - p(negative)``, as
+for the default model. The default model (Gemma 3 270M) reads the committed many-shot prompts
+of :mod:`voicereward.llm_prompts` (three sets of 24 generated examples, each with label
+offsets fitted on other generated texts; why, and the measurements: that module). Any other
+model reads :data:`PROMPTS`, three hand-written sets of six examples (two per label, none
+taken from an evaluation list), *contextually calibrated*: each set's label probabilities are
+divided by those it gives to content-free inputs (:data:`CONTENT_FREE`) and renormalised.
+These are also the prompts of the teacher whose labels are committed
+(:func:`teacher`).
 
 Speed: the example prefixes of the three prompts run once at load, as one left-padded batch;
 their key/value cache is then reused for every batch of texts, so a text costs only its own
@@ -33,6 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from voicereward import llm_prompts
 from voicereward.sentiment import LLM_MODEL, SentimentModel, SentimentModelError
 from voicereward.sentiment_train import file_sha256
 
@@ -112,6 +118,12 @@ LANGUAGE_MODELS = {
     ),
 }
 DEFAULT_LANGUAGE_MODEL = "gemma3-270m"
+
+
+def teacher() -> LanguageModelSentiment:
+    """The teacher of ``corpora/student_teacher_labels.csv``: the default model read with the
+    hand-written :data:`PROMPTS`, contextually calibrated (as when the labels were made)."""
+    return LanguageModelSentiment(prompts=PROMPTS)
 
 
 def verify_file(path: Path, size: int, sha256: str) -> None:
@@ -198,7 +210,11 @@ class LanguageModelSentiment(SentimentModel):
         size: expected size in bytes of ``gguf_path``.
         sha256: expected sha256 of ``gguf_path``.
         model_dir: a transformers causal-LM folder to load directly (tests use a tiny one).
-        prompts: the example sets (default :data:`PROMPTS`).
+        prompts: the example sets. Default: for the shipped default model with the three
+            labels, the committed many-shot prompts (:mod:`voicereward.llm_prompts`) with
+            their fitted label offsets; otherwise the hand-written :data:`PROMPTS`.
+        label_offsets: per prompt, ``{label: log-probability offset}``; prompts without them
+            are calibrated against content-free inputs instead.
         batch_size: texts per forward pass (every prompt reads each of them in that pass).
     """
 
@@ -209,7 +225,8 @@ class LanguageModelSentiment(SentimentModel):
         size: int | None = None,
         sha256: str | None = None,
         model_dir: str | Path | None = None,
-        prompts: Sequence[Sequence[tuple[str, str]]] = PROMPTS,
+        prompts: Sequence[Sequence[tuple[str, str]]] | None = None,
+        label_offsets: Sequence[dict[str, float]] | None = None,
         labels: Sequence[str] = LABELS,
         batch_size: int = BATCH_SIZE,
     ) -> None:
@@ -249,12 +266,38 @@ class LanguageModelSentiment(SentimentModel):
                 f"the labels {self.labels} share a first token in this model's vocabulary"
             )
         self._label_weights = self.model.get_output_embeddings().weight[self.label_ids].detach()
+        if prompts is None:
+            shipped = model_dir is None and gguf_path is None and model == DEFAULT_LANGUAGE_MODEL
+            if shipped and self.labels == LABELS:
+                if not llm_prompts.PROMPT_FILE.is_file():
+                    raise SentimentModelError(
+                        f"the llm backend's prompt file is missing ({llm_prompts.PROMPT_FILE}): "
+                        "reinstall voicereward, or rebuild it with 'voicereward sentiment "
+                        "llm-prompts'"
+                    )
+                prompts, label_offsets = llm_prompts.read()[:2]
+            else:
+                prompts = PROMPTS
+        if label_offsets is not None and len(label_offsets) != len(prompts):
+            raise SentimentModelError(
+                f"{len(label_offsets)} label offset sets for {len(prompts)} prompts"
+            )
+        self.label_offsets = (
+            None
+            if label_offsets is None
+            else torch.tensor([[o[label] for label in self.labels] for o in label_offsets])
+        )
         # Examples of a label the model is not asked about are left out of its prompts.
         self.prompt_lengths, self._prefix_mask, self._prefix_cache = self._prefix(
             [[(t, label) for t, label in examples if label in self.labels] for examples in prompts]
         )
-        # Contextual calibration: the label probabilities each prompt gives to no content.
-        self.baselines = self._label_probabilities(list(CONTENT_FREE)).mean(1)
+        # Contextual calibration (prompts without offsets): the label probabilities each
+        # prompt gives to no content.
+        self.baselines = (
+            self._label_probabilities(list(CONTENT_FREE)).mean(1)
+            if self.label_offsets is None
+            else None
+        )
 
     def _first_token(self, text: str) -> int:
         return self.tokenizer(text, add_special_tokens=False)["input_ids"][0]
@@ -327,15 +370,26 @@ class LanguageModelSentiment(SentimentModel):
                 logits = torch.tanh(logits / cap) * cap
         return logits.float().softmax(dim=-1).reshape(len(lengths), n, -1)
 
+    def label_probabilities_per_prompt(self, texts: Sequence[str]) -> Any:
+        """Uncalibrated ``[prompts, n, labels]`` label probabilities, in batches."""
+        torch = self._torch
+        parts = [
+            self._label_probabilities(list(texts[start : start + self.batch_size]))
+            for start in range(0, len(texts), self.batch_size)
+        ]
+        if not parts:
+            return torch.zeros((len(self.prompt_lengths), 0, len(self.labels)))
+        return torch.cat(parts, dim=1)
+
     def probabilities(self, texts: Sequence[str]) -> Any:
         """Calibrated ``[n, len(labels)]`` label probabilities, averaged over the prompts."""
-        torch = self._torch
-        rows = []
-        for start in range(0, len(texts), self.batch_size):
-            batch = list(texts[start : start + self.batch_size])
-            calibrated = self._label_probabilities(batch) / self.baselines[:, None, :]
-            rows.append((calibrated / calibrated.sum(dim=2, keepdim=True)).mean(0))
-        return torch.cat(rows) if rows else torch.zeros((0, len(self.labels)))
+        raw = self.label_probabilities_per_prompt(texts)
+        if self.label_offsets is not None:
+            calibrated = (raw.clamp_min(1e-12).log() + self.label_offsets[:, None, :]).softmax(2)
+        else:
+            calibrated = raw / self.baselines[:, None, :]
+            calibrated = calibrated / calibrated.sum(dim=2, keepdim=True)
+        return calibrated.mean(0)
 
     def preprocess(self, texts: list[str]) -> list[str]:
         return texts

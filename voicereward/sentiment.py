@@ -518,6 +518,7 @@ _OPTIONS = {
         "sha256",
         "model_dir",
         "prompts",
+        "label_offsets",
         "labels",
         "batch_size",
     },
