@@ -33,6 +33,7 @@ from __future__ import annotations
 import copy
 import importlib
 import importlib.util
+import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -164,6 +165,13 @@ def shipped_gguf(name: str = DEFAULT_LANGUAGE_MODEL) -> Path:
             raise SentimentModelError(f"cannot assemble {spec.file_name} ({exc})") from exc
     verify_file(target, spec.size, spec.sha256)
     return target
+
+
+def _cache_keyword(module: Any) -> str:
+    """The name of a model's key/value-cache argument: ``cache`` in transformers 5.x (whose
+    ``past_key_values`` is deprecated, to be removed in 5.40), ``past_key_values`` in 4.x."""
+    parameters = inspect.signature(module.forward).parameters
+    return "cache" if "cache" in parameters else "past_key_values"
 
 
 def _require(module: str) -> None:
@@ -322,14 +330,14 @@ class LanguageModelSentiment(SentimentModel):
         # every prompt's first real token is at position 0, as if it had run alone
         positions = (mask.cumsum(dim=1) - 1).clamp(min=0)
         with torch.inference_mode():
-            cache = self.model(
+            output = self.model(
                 input_ids=ids,
                 attention_mask=mask,
                 position_ids=positions,
                 use_cache=True,
                 logits_to_keep=1,
-            ).past_key_values
-        return lengths, mask, cache
+            )
+        return lengths, mask, output["cache" if "cache" in output else "past_key_values"]
 
     def _label_probabilities(self, texts: list[str]) -> Any:
         """``[prompts, texts, labels]``: probabilities of the label words after each prompt and
@@ -352,13 +360,14 @@ class LanguageModelSentiment(SentimentModel):
         positions = torch.cat(
             [torch.arange(length, length + width).expand(n, -1) for length in lengths]
         )
+        decoder = self.model.get_decoder()
         with torch.inference_mode():
-            hidden = self.model.get_decoder()(
+            hidden = decoder(
                 input_ids=ids,
                 attention_mask=mask,
                 position_ids=positions,
-                past_key_values=batch_cache,
                 use_cache=True,
+                **{_cache_keyword(decoder): batch_cache},
             ).last_hidden_state
             ends = torch.tensor([len(s) - 1 for s in suffixes] * len(lengths))
             last = hidden[torch.arange(len(ends)), ends]
