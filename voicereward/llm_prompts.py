@@ -17,10 +17,13 @@ llm_prompts.json``:
    (:func:`voicereward.sentiment_student.training_examples`: every evaluation and development
    text excluded), stratified round-robin over (kind, label) so that every kind of feedback
    and every label appears (:func:`draw_examples`);
-2. each prompt's label offsets (log-probability biases, Zhou et al. 2023 "Batch calibration"
-   in its supervised form) are fitted by cross-entropy on :data:`FIT_TEXTS` other generated
-   texts with their construction labels (:func:`fit_label_offsets`);
+2. each prompt's label offsets (one bias per label on the log-probabilities: the correction
+   of Zhao et al. 2021, but fitted by cross-entropy on :data:`FIT_TEXTS` other generated
+   texts with their construction labels instead of read off content-free inputs;
+   :func:`fit_label_offsets`);
 3. the development lists' accuracy is measured and recorded (never the evaluation lists').
+
+The committed file (seed 0): 89.3% on the development lists (91 errors of 852).
 
 ``voicereward sentiment llm-prompts`` rebuilds the file (a few minutes on 2 cores).
 """
