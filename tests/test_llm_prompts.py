@@ -12,7 +12,7 @@ from llm_helpers import save_tiny_lm
 from voicereward import llm_prompts, llm_sentiment
 from voicereward.llm_sentiment import LABELS, LanguageModelSentiment
 from voicereward.sentiment import SentimentModelError
-from voicereward.sentiment_student import student_exclusions
+from voicereward.sentiment_student import development_lists, student_exclusions
 from voicereward.utterances import Utterance
 
 
@@ -96,7 +96,9 @@ def test_committed_prompt_file_is_complete_and_holds_no_evaluation_text():
         assert {label for _, label in prompt} == set(LABELS)
         # no evaluation or development text, nor one inside an example
         assert not [text for text, _ in prompt if excluded.excludes(text)]
-    assert set(record["development_accuracy"]) == {"dev", "dev2", "dev3", "dev4", "dev5"}
+    # the development lists of its build (a list added later is not in it)
+    assert {"dev", "dev2", "dev3", "dev4", "dev5"} <= set(record["development_accuracy"])
+    assert set(record["development_accuracy"]) <= set(development_lists())
 
 
 def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatch):
@@ -123,11 +125,12 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
 def test_real_model_reproduces_the_recorded_development_accuracy():
     from voicereward import sentiment_train as st
     from voicereward.sentiment import load_sentiment
-    from voicereward.sentiment_student import development_lists
 
     _, _, record = llm_prompts.read()
     model = load_sentiment("llm")
-    for name, texts in development_lists().items():
+    lists = development_lists()
+    for name in record["development_accuracy"]:
+        texts = lists[name]
         scores = model.score_batch([t.text for t in texts])
         accuracy = st.accuracy(scores, [t.label for t in texts])
         assert accuracy == pytest.approx(record["development_accuracy"][name], abs=0.01)

@@ -34,13 +34,14 @@ def test_development_lists_are_disjoint_from_evaluation_and_not_trained_on(examp
         *([t.text for t in texts] for texts in student.evaluation_lists().values())
     )
     development = student.development_lists()
-    assert set(development) == {"dev", "dev2", "dev3", "dev4", "dev5"}
-    assert all(len(development[name]) >= 150 for name in ("dev2", "dev3", "dev4", "dev5"))
+    later = ("dev2", "dev3", "dev4", "dev5", "dev6")
+    assert set(development) == {"dev", *later}
+    assert all(len(development[name]) >= 150 for name in later)
     texts = [t.text for dev in development.values() for t in dev]
     exact = {normalize(t.text) for texts in student.evaluation_lists().values() for t in texts}
     assert not exact & {normalize(t) for t in texts}
     # The later lists were filtered by the training rule too: no evaluation phrase inside.
-    for name in ("dev2", "dev3", "dev4", "dev5"):
+    for name in later:
         assert not [t.text for t in development[name] if evaluation.excludes(t.text)], name
     trained = {e.text for e in examples}
     assert not trained & {normalize(t) for t in texts}

@@ -71,6 +71,10 @@ DEV4_PATH = st.corpora.CORPORA_DIR / "sentiment_dev4.csv"
 # A fifth, written the same way (same session) before the generator was revised against the
 # fourth (210 kept of 316 candidates).
 DEV5_PATH = st.corpora.CORPORA_DIR / "sentiment_dev5.csv"
+# A sixth, written the same way (2026-12-17, 04:52 session, generator of commit 77f4cc8; 211
+# kept of 358 candidates) in a session that revised nothing against it and scored no model on
+# it: the next revision's fresh measure.
+DEV6_PATH = st.corpora.CORPORA_DIR / "sentiment_dev6.csv"
 
 # Hyperparameters (fixed before measuring on any evaluation list).
 # A shallower student is faster per phrase (through transformers' forward, 2026-12-16: 3 layers
@@ -173,6 +177,7 @@ def development_lists() -> dict[str, list[st.LabelledText]]:
         "dev3": st.load_heldout(DEV3_PATH),
         "dev4": st.load_heldout(DEV4_PATH),
         "dev5": st.load_heldout(DEV5_PATH),
+        "dev6": st.load_heldout(DEV6_PATH),
     }
 
 
