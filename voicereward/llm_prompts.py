@@ -1,14 +1,14 @@
 """The many-shot prompts of the ``llm`` backend, and how they were made.
 
-Measured on the five development lists (852 hand-written texts, ``corpora/sentiment_dev*.csv``;
-2026-12-17), Gemma 3 270M read with the three hand-written six-example prompts of
-:data:`voicereward.llm_sentiment.PROMPTS` got 72.5% right: it called 179 of 368 criticisms and
-corrections positive or neutral. Longer prompts of generated feedback read better, and
-content-free calibration then *hurts* (it assumes "N/A" carries the label bias that real
-feedback does): with three prompts of 24 examples, uncalibrated 85.0-88.1%, content-free
-calibrated 77.8-84.4%, and with per-prompt label offsets fitted on generated texts 89.1-90.1%
-(two disjoint triples of example sets). 48 examples per prompt were no better than 24 and
-slower; eight prompts no better than three.
+Measured on the five development lists of the time (852 hand-written texts,
+``corpora/sentiment_dev.csv`` to ``sentiment_dev5.csv``; 2026-12-17), Gemma 3 270M read with the
+three hand-written six-example prompts of :data:`voicereward.llm_sentiment.PROMPTS` got 72.5%
+right: it called 179 of 368 criticisms and corrections positive or neutral. Longer prompts of
+generated feedback read better, and content-free calibration then *hurts* (it assumes "N/A"
+carries the label bias that real feedback does): with three prompts of 24 examples, uncalibrated
+85.0-88.1%, content-free calibrated 77.8-84.4%, and with per-prompt label offsets fitted on
+generated texts 89.1-90.1% (two disjoint triples of example sets). 48 examples per prompt were
+no better than 24 and slower; eight prompts no better than three.
 
 So the default prompts are :func:`build`'s output, committed as ``voicereward/data/
 llm_prompts.json``:
