@@ -323,6 +323,14 @@ _workers_option = click.option(
     help="Local processes, each using cores/workers torch threads; 1 trains in this process "
     "[default: one per two cores].",
 )
+# experiments.DEFAULT_BATCH_SIZE (not imported: that module loads torch, the CLI starts without)
+_batch_size_option = click.option(
+    "--batch-size",
+    default=None,
+    type=click.IntRange(min=1),
+    help="At most this many runs of one optimizer trained together as one batched ensemble "
+    "[default: 150, so each optimizer's runs of the paper's grid or the sweep train together].",
+)
 
 
 def _trainer_gate(value: str | None) -> float | str | None:
@@ -1154,13 +1162,7 @@ def _load_average() -> str:
     "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
 )
 @_workers_option
-@click.option(
-    "--batch-size",
-    default=None,
-    type=click.IntRange(min=1),
-    help="At most this many runs of one optimizer trained together as one batched ensemble "
-    "[default: 150, so each optimizer's runs of the paper's grid train together].",
-)
+@_batch_size_option
 @click.option("--json", "as_json", is_flag=True, help="Print the settings as JSON; no progress.")
 @click.pass_context
 @friendly_errors
@@ -1334,12 +1336,7 @@ def experiment_command(
     "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
 )
 @_workers_option
-@click.option(
-    "--batch-size",
-    default=None,
-    type=click.IntRange(min=1),
-    help="At most this many runs of one optimizer (any levels) trained together [default: 150].",
-)
+@_batch_size_option
 @friendly_errors
 def experiment_sweep_command(
     levels: str,
@@ -1448,12 +1445,7 @@ def experiment_sweep_command(
     "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
 )
 @_workers_option
-@click.option(
-    "--batch-size",
-    default=None,
-    type=click.IntRange(min=1),
-    help="At most this many runs of one optimizer trained together [default: 150].",
-)
+@_batch_size_option
 @friendly_errors
 def experiment_feedback_errors_command(
     runs: int,

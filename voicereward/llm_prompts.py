@@ -8,7 +8,8 @@ generated feedback read better, and content-free calibration then *hurts* (it as
 carries the label bias that real feedback does): with three prompts of 24 examples, uncalibrated
 85.0-88.1%, content-free calibrated 77.8-84.4%, and with per-prompt label offsets fitted on
 generated texts 89.1-90.1% (two disjoint triples of example sets). 48 examples per prompt were
-no better than 24 and slower; eight prompts no better than three.
+no better than 24 and slower (content-free calibrated; not tried with offsets); eight prompts
+with offsets no better than three.
 
 So the default prompts are :func:`build`'s output, committed as ``voicereward/data/
 llm_prompts.json``:

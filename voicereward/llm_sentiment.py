@@ -274,6 +274,8 @@ class LanguageModelSentiment(SentimentModel):
                 f"the labels {self.labels} share a first token in this model's vocabulary"
             )
         self._label_weights = self.model.get_output_embeddings().weight[self.label_ids].detach()
+        self._decoder = self.model.get_decoder()
+        self._cache_argument = _cache_keyword(self._decoder)
         if prompts is None:
             shipped = model_dir is None and gguf_path is None and model == DEFAULT_LANGUAGE_MODEL
             if shipped and self.labels == LABELS:
@@ -360,14 +362,13 @@ class LanguageModelSentiment(SentimentModel):
         positions = torch.cat(
             [torch.arange(length, length + width).expand(n, -1) for length in lengths]
         )
-        decoder = self.model.get_decoder()
         with torch.inference_mode():
-            hidden = decoder(
+            hidden = self._decoder(
                 input_ids=ids,
                 attention_mask=mask,
                 position_ids=positions,
                 use_cache=True,
-                **{_cache_keyword(decoder): batch_cache},
+                **{self._cache_argument: batch_cache},
             ).last_hidden_state
             ends = torch.tensor([len(s) - 1 for s in suffixes] * len(lengths))
             last = hidden[torch.arange(len(ends)), ends]

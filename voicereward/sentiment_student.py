@@ -72,8 +72,8 @@ DEV4_PATH = st.corpora.CORPORA_DIR / "sentiment_dev4.csv"
 # fourth (210 kept of 316 candidates).
 DEV5_PATH = st.corpora.CORPORA_DIR / "sentiment_dev5.csv"
 # A sixth, written the same way (2026-12-17, 04:52 session, generator of commit 77f4cc8; 211
-# kept of 358 candidates) in a session that revised nothing against it and scored no model on
-# it: the next revision's fresh measure.
+# kept of 358 candidates) in a session that revised nothing against it and scored no real
+# model on it (only the tests' throwaway ones): the next revision's fresh measure.
 DEV6_PATH = st.corpora.CORPORA_DIR / "sentiment_dev6.csv"
 
 # Hyperparameters (fixed before measuring on any evaluation list).
