@@ -70,9 +70,7 @@ def main() -> None:
         return split_records
 
     calibration_fit.run_split = run_split
-    calibration_fit.fit(
-        out / "calibrator.json", progress=lambda line: print(line, file=sys.stderr)
-    )
+    calibration_fit.fit(out / "calibrator.json", progress=lambda line: print(line, file=sys.stderr))
     model = calibration.Calibrator.load(out / "calibrator.json")
     threshold = model.min_confidence
     for r in records:

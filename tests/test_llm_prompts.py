@@ -16,6 +16,12 @@ from voicereward.sentiment_student import development_lists, student_exclusions
 from voicereward.utterances import Utterance
 
 
+def student_training_texts() -> list[str]:
+    from voicereward.sentiment_student import training_examples
+
+    return [u.text for u in training_examples()[0]]
+
+
 def _utterances(n_per_stratum: int = 5) -> list[Utterance]:
     return [
         Utterance(f"{kind} {label} {i}", label, kind)
@@ -96,6 +102,11 @@ def test_committed_prompt_file_is_complete_and_holds_no_evaluation_text():
         assert {label for _, label in prompt} == set(LABELS)
         # no evaluation or development text, nor one inside an example
         assert not [text for text, _ in prompt if excluded.excludes(text)]
+    retriever = llm_prompts.retriever_of(record)
+    if retriever is not None:
+        assert retriever.k == llm_prompts.RETRIEVED_EXAMPLES
+        assert not [text for text, _ in retriever.examples if excluded.excludes(text)]
+        assert {label for _, label in retriever.examples} == set(LABELS)
     # the development lists of its build (a list added later is not in it)
     assert {"dev", "dev2", "dev3", "dev4", "dev5"} <= set(record["development_accuracy"])
     assert set(record["development_accuracy"]) <= set(development_lists())
@@ -104,17 +115,32 @@ def test_committed_prompt_file_is_complete_and_holds_no_evaluation_text():
 def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatch):
     made = []
 
-    def tiny_backend(model, prompts):
-        made.append(LanguageModelSentiment(model_dir=tiny_lm_dir, prompts=prompts))
+    def tiny_backend(model, prompts, retriever):
+        made.append(
+            LanguageModelSentiment(model_dir=tiny_lm_dir, prompts=prompts, retriever=retriever)
+        )
         return made[-1]
 
     monkeypatch.setattr(llm_sentiment, "LanguageModelSentiment", tiny_backend)
     out = tmp_path / "prompts.json"
-    record = llm_prompts.build(out=out, examples_per_prompt=6, sets=2, fit_texts=12)
+    record = llm_prompts.build(out=out, examples_per_prompt=6, sets=2, fit_texts=12, retrieved=2)
     assert json.loads(out.read_text()) == record
     prompts, offsets, _ = llm_prompts.read(out)
     assert len(prompts) == 2 and all(len(p) == 6 for p in prompts)
     assert prompts[0] != prompts[1]  # two seeds, two draws
+    # the retrieval examples: the generated texts not shown in a prompt
+    retriever = llm_prompts.retriever_of(record)
+    assert retriever.k == 2 and made[0].retriever.examples == retriever.examples
+    in_prompts = {text for prompt in prompts for text, _ in prompt}
+    assert not in_prompts & {text for text, _ in retriever.examples}
+    assert len(retriever.examples) + len(in_prompts) == len(student_training_texts())
+    assert llm_prompts.retriever_of({**record, "retrieval": None}) is None
+    # a built file is read back whole with prompt_file=
+    reread = LanguageModelSentiment(model_dir=tiny_lm_dir, prompt_file=out)
+    assert len(reread.prompt_lengths) == 2 and reread.retriever.examples == retriever.examples
+    assert torch.allclose(reread.label_offsets, made[0].label_offsets)
+    with pytest.raises(SentimentModelError, match="prompt file is missing"):
+        LanguageModelSentiment(model_dir=tiny_lm_dir, prompt_file=tmp_path / "none.json")
     assert torch.allclose(
         made[0].label_offsets, torch.tensor([[o[label] for label in LABELS] for o in offsets])
     )

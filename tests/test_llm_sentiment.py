@@ -28,14 +28,19 @@ def tiny(tiny_lm_dir):
     return LanguageModelSentiment(model_dir=tiny_lm_dir, batch_size=3)
 
 
-def _full_prompt_probabilities(model: LanguageModelSentiment, index: int, text: str):
-    """Label probabilities from one uncached forward pass over the whole prompt + text."""
+def _full_prompt_probabilities(
+    model: LanguageModelSentiment, index: int, text: str, retrieved: str = ""
+):
+    """Label probabilities from one uncached forward pass over the whole prompt + text
+    (``retrieved``: the text's own examples, read with it)."""
     from voicereward.llm_sentiment import INSTRUCTION, PROMPTS
 
     examples = [(t, lab) for t, lab in PROMPTS[index] if lab in model.labels]
     prompt = INSTRUCTION + "".join(f"Feedback: {t}\nSentiment: {lab}\n\n" for t, lab in examples)
     prefix = model.tokenizer(prompt, return_tensors="pt")["input_ids"][0].tolist()
-    suffix = model.tokenizer(f"Feedback: {text}\nSentiment:", add_special_tokens=False)["input_ids"]
+    suffix = model.tokenizer(retrieved + f"Feedback: {text}\nSentiment:", add_special_tokens=False)[
+        "input_ids"
+    ]
     with torch.inference_mode():
         logits = model.model(input_ids=torch.tensor([prefix + suffix])).logits[0, -1]
     return logits[model.label_ids].softmax(-1)
@@ -51,6 +56,26 @@ def test_cached_batched_scoring_equals_one_uncached_pass(tiny):
     for index, per_text in enumerate(batched):
         for row, text in zip(per_text, texts, strict=True):
             assert torch.allclose(row, _full_prompt_probabilities(tiny, index, text), atol=1e-5)
+
+
+def test_retrieved_examples_are_read_between_the_prompt_and_each_text(tiny_lm_dir):
+    # Each text brings its own examples (of different lengths, so the batch is padded): every
+    # text must read as if the prompt, its examples and the text had run alone, uncached.
+    from voicereward.example_retrieval import ExampleRetriever
+
+    pool = [("well done indeed", "positive"), ("no not that way", "negative"), ("a cup", "neutral")]
+    retriever = ExampleRetriever(pool, k=2)
+    model = LanguageModelSentiment(model_dir=tiny_lm_dir, retriever=retriever, batch_size=4)
+    texts = ["well done", "no the other way", "zebra"]
+    assert model._examples_for("zebra") == ""  # no word shared: no examples
+    assert model._examples_for("well done") == "Feedback: well done indeed\nSentiment: positive\n\n"
+    batched = model._label_probabilities(texts)
+    for index, per_text in enumerate(batched):
+        for row, text in zip(per_text, texts, strict=True):
+            full = _full_prompt_probabilities(model, index, text, model._examples_for(text))
+            assert torch.allclose(row, full, atol=1e-5)
+    plain = LanguageModelSentiment(model_dir=tiny_lm_dir, batch_size=4)
+    assert not torch.allclose(plain._label_probabilities(texts)[:, 0], batched[:, 0])
 
 
 def test_calibration_makes_content_free_input_uniform(tiny):

@@ -13,6 +13,7 @@ import sys
 
 import click
 
+from voicereward import llm_prompts  # light: the prompt file's defaults, no model
 from voicereward.errors import UserError
 
 
@@ -473,14 +474,39 @@ def sentiment_train_command(
     help="Where to write the prompt file. Default: the package's "
     "voicereward/data/llm_prompts.json.",
 )
-@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the draws.")
+@click.option(
+    "--seed",
+    type=SEED,
+    default=llm_prompts.PROMPT_SEED,
+    show_default=True,
+    help="Seed of the first prompt's draw (the next prompts' and the fit sample's follow it).",
+)
+@click.option(
+    "--sets",
+    type=click.IntRange(1, 8),
+    default=llm_prompts.PROMPT_SETS,
+    show_default=True,
+    help="Prompts, averaged.",
+)
+@click.option(
+    "--retrieved",
+    type=click.IntRange(0, 16),
+    default=llm_prompts.RETRIEVED_EXAMPLES,
+    show_default=True,
+    help="Generated examples nearest each text to read with it (0: none, as in the committed "
+    "file). Read such a file with load_sentiment('llm', prompt_file=FILE).",
+)
 @friendly_errors
-def sentiment_llm_prompts_command(out: str | None, seed: int) -> None:
+def sentiment_llm_prompts_command(out: str | None, seed: int, sets: int, retrieved: int) -> None:
     """Rebuild the llm backend's many-shot prompts and label offsets (Gemma 3 270M; needs the
-    llm extra; minutes on 2 cores)."""
-    from voicereward import llm_prompts
-
-    record = llm_prompts.build(out=out or llm_prompts.PROMPT_FILE, seed=seed, progress=click.echo)
+    llm extra; minutes on 2 cores). The defaults rebuild the committed file."""
+    record = llm_prompts.build(
+        out=out or llm_prompts.PROMPT_FILE,
+        sets=sets,
+        retrieved=retrieved,
+        seed=seed,
+        progress=click.echo,
+    )
     development = ", ".join(f"{k} {v:.3f}" for k, v in record["development_accuracy"].items())
     click.echo(
         f"wrote {out or llm_prompts.PROMPT_FILE}: {len(record['prompts'])} prompts of "

@@ -26,6 +26,11 @@ llm_prompts.json``:
 
 The committed file (seed 0): 89.3% on the development lists (91 errors of 852).
 
+``build(retrieved=k)`` also records the generated texts not in a prompt as retrieval examples:
+each text is then read with its ``k`` nearest ones (:mod:`voicereward.example_retrieval`). One
+prompt (seed 2) with four: 51 errors on dev..dev5, but on ``sentiment_dev6.csv`` 19 against the
+committed file's 22 of 211, and one text took 400.6 ms: not adopted (README, sentiment).
+
 ``voicereward sentiment llm-prompts`` rebuilds the file (a few minutes on 2 cores).
 """
 
@@ -38,10 +43,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from voicereward.example_retrieval import ExampleRetriever
+
 PROMPT_FILE = Path(__file__).parent / "data" / "llm_prompts.json"
 EXAMPLES_PER_PROMPT = 24
 PROMPT_SETS = 3
 FIT_TEXTS = 300
+RETRIEVED_EXAMPLES = 0
+PROMPT_SEED = 0
 LABEL_WORDS = {-1: "negative", 0: "neutral", 1: "positive"}
 
 Prompt = tuple[tuple[str, str], ...]
@@ -94,6 +103,15 @@ def fit_label_offsets(probabilities: Any, labels: Sequence[int]) -> Any:
     return (fitted - fitted.mean(1, keepdim=True)).float()
 
 
+def retriever_of(record: dict) -> ExampleRetriever | None:
+    """The example retriever a prompt file records (``None``: the file has none)."""
+    retrieval = record.get("retrieval")
+    if not retrieval:
+        return None
+    examples = [(text, label) for text, label in retrieval["examples"]]
+    return ExampleRetriever(examples, retrieval["k"])
+
+
 def read(path: str | Path = PROMPT_FILE) -> tuple[list[Prompt], list[dict[str, float]], dict]:
     """``(prompts, label offsets per prompt, the whole record)`` of a prompt file."""
     record = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -107,10 +125,12 @@ def build(
     examples_per_prompt: int = EXAMPLES_PER_PROMPT,
     sets: int = PROMPT_SETS,
     fit_texts: int = FIT_TEXTS,
-    seed: int = 0,
+    retrieved: int = RETRIEVED_EXAMPLES,
+    seed: int = PROMPT_SEED,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
-    """Draw the prompts, fit their offsets for the default language model, measure the
+    """Draw the prompts, fit their offsets for the default language model (each text read
+    with its ``retrieved`` nearest other generated examples; 0: none), measure the
     development lists; write ``out``."""
     from voicereward import llm_sentiment
     from voicereward import sentiment_train as st
@@ -123,7 +143,14 @@ def build(
     in_prompts = {text for prompt in prompts for text, _ in prompt}
     pool = [u for u in utterances if u.text not in in_prompts]
     fit_set = random.Random(seed + sets).sample(pool, fit_texts)
-    lm = llm_sentiment.LanguageModelSentiment(model=name, prompts=prompts)
+    # the retrieval examples: every generated text not in a prompt (a fit text is never shown
+    # its own labelled copy: the retriever skips the text itself)
+    retrieval = None
+    if retrieved:
+        examples = [[u.text, LABEL_WORDS[u.label]] for u in pool]
+        retrieval = {"k": retrieved, "examples": examples}
+    retriever = retriever_of({"retrieval": retrieval})
+    lm = llm_sentiment.LanguageModelSentiment(model=name, prompts=prompts, retriever=retriever)
     if progress:
         progress(f"fitting label offsets on {fit_texts} generated texts")
     raw = lm.label_probabilities_per_prompt([u.text for u in fit_set])
@@ -163,5 +190,11 @@ def build(
         "development_accuracy": development,
         "accuracy_rule": f"sign for +-1; |score| < {st.NEUTRAL_MAX} for 0",
     }
+    if retrieval is not None:
+        record["retrieval"] = retrieval
+        record["provenance"]["retrieval"] = (
+            "the k generated examples nearest each text by word overlap, between the prompt "
+            "and the text (voicereward.example_retrieval)"
+        )
     write_atomic(Path(out), json.dumps(record, indent=1) + "\n")
     return record

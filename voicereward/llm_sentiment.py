@@ -15,7 +15,9 @@ model reads :data:`PROMPTS`, three hand-written sets of six examples (two per la
 taken from an evaluation list), *contextually calibrated*: each set's label probabilities are
 divided by those it gives to content-free inputs (:data:`CONTENT_FREE`) and renormalised.
 These are also the prompts of the teacher whose labels are committed
-(:func:`teacher`).
+(:func:`teacher`). A prompt file may also carry retrieval examples; each text is then read with
+its nearest ones between the prompt and the text (``prompt_file=``; measured, not the default:
+:mod:`voicereward.example_retrieval`).
 
 Speed: the example prefixes of the three prompts run once at load, as one left-padded batch;
 their key/value cache is then reused for every batch of texts, so a text costs only its own
@@ -40,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from voicereward import llm_prompts
+from voicereward.example_retrieval import ExampleRetriever
 from voicereward.sentiment import LLM_MODEL, SentimentModel, SentimentModelError
 from voicereward.sentiment_train import file_sha256
 
@@ -167,6 +170,11 @@ def shipped_gguf(name: str = DEFAULT_LANGUAGE_MODEL) -> Path:
     return target
 
 
+def _format_examples(examples: Sequence[tuple[str, str]]) -> str:
+    """Labelled examples as the prompt shows them."""
+    return "".join(f"Feedback: {t}\nSentiment: {label}\n\n" for t, label in examples)
+
+
 def _cache_keyword(module: Any) -> str:
     """The name of a model's key/value-cache argument: ``cache`` in transformers 5.x (whose
     ``past_key_values`` is deprecated, to be removed in 5.40), ``past_key_values`` in 4.x."""
@@ -223,6 +231,11 @@ class LanguageModelSentiment(SentimentModel):
             their fitted label offsets; otherwise the hand-written :data:`PROMPTS`.
         label_offsets: per prompt, ``{label: log-probability offset}``; prompts without them
             are calibrated against content-free inputs instead.
+        retriever: chooses, for each text, labelled examples put between the prompt and the
+            text (:class:`voicereward.example_retrieval.ExampleRetriever`). Default: the
+            prompt file's, if it has one (the committed file has none).
+        prompt_file: a prompt file written by ``voicereward sentiment llm-prompts --out``
+            (prompts, offsets and retrieval examples) to read instead of the committed one.
         batch_size: texts per forward pass (every prompt reads each of them in that pass).
     """
 
@@ -235,6 +248,8 @@ class LanguageModelSentiment(SentimentModel):
         model_dir: str | Path | None = None,
         prompts: Sequence[Sequence[tuple[str, str]]] | None = None,
         label_offsets: Sequence[dict[str, float]] | None = None,
+        retriever: ExampleRetriever | None = None,
+        prompt_file: str | Path | None = None,
         labels: Sequence[str] = LABELS,
         batch_size: int = BATCH_SIZE,
     ) -> None:
@@ -278,20 +293,22 @@ class LanguageModelSentiment(SentimentModel):
         self._cache_argument = _cache_keyword(self._decoder)
         if prompts is None:
             shipped = model_dir is None and gguf_path is None and model == DEFAULT_LANGUAGE_MODEL
-            if shipped and self.labels == LABELS:
-                if not llm_prompts.PROMPT_FILE.is_file():
+            if prompt_file is not None or (shipped and self.labels == LABELS):
+                path = Path(prompt_file or llm_prompts.PROMPT_FILE)
+                if not path.is_file():
                     raise SentimentModelError(
-                        f"the llm backend's prompt file is missing ({llm_prompts.PROMPT_FILE}): "
-                        "reinstall voicereward, or rebuild it with 'voicereward sentiment "
-                        "llm-prompts'"
+                        f"the llm backend's prompt file is missing ({path}): reinstall "
+                        "voicereward, or rebuild it with 'voicereward sentiment llm-prompts'"
                     )
-                prompts, label_offsets = llm_prompts.read()[:2]
+                prompts, label_offsets, record = llm_prompts.read(path)
+                retriever = llm_prompts.retriever_of(record)
             else:
                 prompts = PROMPTS
         if label_offsets is not None and len(label_offsets) != len(prompts):
             raise SentimentModelError(
                 f"{len(label_offsets)} label offset sets for {len(prompts)} prompts"
             )
+        self.retriever = retriever
         self.label_offsets = (
             None
             if label_offsets is None
@@ -319,10 +336,7 @@ class LanguageModelSentiment(SentimentModel):
         keep the prompts' lengths, their padding mask and their key/value cache."""
         torch = self._torch
         prompts = [
-            self.tokenizer(
-                INSTRUCTION
-                + "".join(f"Feedback: {t}\nSentiment: {label}\n\n" for t, label in examples)
-            )["input_ids"]
+            self.tokenizer(INSTRUCTION + _format_examples(examples))["input_ids"]
             for examples in example_sets
         ]
         lengths = [len(ids) for ids in prompts]
@@ -341,13 +355,21 @@ class LanguageModelSentiment(SentimentModel):
             )
         return lengths, mask, output["cache" if "cache" in output else "past_key_values"]
 
+    def _examples_for(self, text: str) -> str:
+        """The retrieved examples that go between the prompt and ``text`` (``""``: none)."""
+        if self.retriever is None or not text:
+            return ""
+        return _format_examples(self.retriever.nearest(text))
+
     def _label_probabilities(self, texts: list[str]) -> Any:
         """``[prompts, texts, labels]``: probabilities of the label words after each prompt and
         each text, from one forward pass (rows prompt-major)."""
         torch = self._torch
         n, lengths = len(texts), self.prompt_lengths
         suffixes = [
-            self.tokenizer(f"Feedback: {t}\nSentiment:", add_special_tokens=False)["input_ids"]
+            self.tokenizer(
+                self._examples_for(t) + f"Feedback: {t}\nSentiment:", add_special_tokens=False
+            )["input_ids"]
             for t in texts
         ]
         width = max(len(s) for s in suffixes)
