@@ -102,11 +102,8 @@ def test_committed_prompt_file_is_complete_and_holds_no_evaluation_text():
         assert {label for _, label in prompt} == set(LABELS)
         # no evaluation or development text, nor one inside an example
         assert not [text for text, _ in prompt if excluded.excludes(text)]
-    retriever = llm_prompts.retriever_of(record)
-    if retriever is not None:
-        assert retriever.k == llm_prompts.RETRIEVED_EXAMPLES
-        assert not [text for text, _ in retriever.examples if excluded.excludes(text)]
-        assert {label for _, label in retriever.examples} == set(LABELS)
+    # the committed design reads no retrieved examples (build's default)
+    assert llm_prompts.retriever_of(record) is None and llm_prompts.RETRIEVED_EXAMPLES == 0
     # the development lists of its build (a list added later is not in it)
     assert {"dev", "dev2", "dev3", "dev4", "dev5"} <= set(record["development_accuracy"])
     assert set(record["development_accuracy"]) <= set(development_lists())
@@ -133,6 +130,9 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
     assert retriever.k == 2 and made[0].retriever.examples == retriever.examples
     in_prompts = {text for prompt in prompts for text, _ in prompt}
     assert not in_prompts & {text for text, _ in retriever.examples}
+    excluded = student_exclusions()
+    assert not [text for text, _ in retriever.examples if excluded.excludes(text)]
+    assert {label for _, label in retriever.examples} == set(LABELS)
     assert len(retriever.examples) + len(in_prompts) == len(student_training_texts())
     assert llm_prompts.retriever_of({**record, "retrieval": None}) is None
     # a built file is read back whole with prompt_file=
