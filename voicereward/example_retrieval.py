@@ -1,12 +1,12 @@
 """The labelled examples nearest a text, for prompts chosen per text (the ``llm`` backend).
 
 A small language model reads feedback better when the examples before it resemble it (Liu et
-al. 2022, "What makes good in-context examples for GPT-3?"): on the development lists dev..dev5,
-one many-shot prompt of Gemma 3 270M went from 87 to 51 errors of 852 with the four nearest
-generated examples put after it, though on the later list dev6 only from 22 (the committed
-prompts) to 19 of 211, so it is an option of :func:`voicereward.llm_prompts.build`, not the
-default (figures in the README). Nearness here is word
-overlap, the cosine of the sets of words and word pairs of the normalised texts
+al. 2022, "What makes good in-context examples for GPT-3?"). Measured with Gemma 3 270M, one
+many-shot prompt with the four nearest generated examples put after it against the committed
+three prompts: 51 against 91 errors of 852 on the development lists dev..dev5, but only 19
+against 22 of 211 on the later list dev6, and slower; so it is an option of
+:func:`voicereward.llm_prompts.build`, not the default (README). Nearness here is word overlap,
+the cosine of the sets of words and word pairs of the normalised texts
 (:func:`voicereward.text.normalize`, so casing, punctuation and fillers do not change which
 examples are chosen): no second model to load, a few milliseconds a text.
 """
