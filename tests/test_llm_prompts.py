@@ -12,11 +12,7 @@ from llm_helpers import save_tiny_lm
 from voicereward import llm_prompts, llm_sentiment
 from voicereward.llm_sentiment import LABELS, LanguageModelSentiment
 from voicereward.sentiment import SentimentModelError
-from voicereward.sentiment_student import (
-    development_lists,
-    student_exclusions,
-    training_examples,
-)
+from voicereward.sentiment_student import development_lists, student_exclusions
 from voicereward.utterances import Utterance
 
 
@@ -131,7 +127,9 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
     excluded = student_exclusions()
     assert not [text for text, _ in retriever.examples if excluded.excludes(text)]
     assert {label for _, label in retriever.examples} == set(LABELS)
-    assert len(retriever.examples) + len(in_prompts) == len(training_examples()[0])
+    assert (
+        len(retriever.examples) + len(in_prompts) == record["provenance"]["training_set_utterances"]
+    )
     assert llm_prompts.retriever_of({**record, "retrieval": None}) is None
     # a built file is read back whole with prompt_file=
     reread = LanguageModelSentiment(model_dir=tiny_lm_dir, prompt_file=out)
