@@ -137,6 +137,8 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
     assert torch.allclose(reread.label_offsets, made[0].label_offsets)
     with pytest.raises(SentimentModelError, match="prompt file is missing"):
         LanguageModelSentiment(model_dir=tiny_lm_dir, prompt_file=tmp_path / "none.json")
+    with pytest.raises(SentimentModelError, match="not both"):
+        LanguageModelSentiment(model_dir=tiny_lm_dir, prompts=prompts, prompt_file=out)
     assert torch.allclose(
         made[0].label_offsets, torch.tensor([[o[label] for label in LABELS] for o in offsets])
     )

@@ -291,6 +291,8 @@ class LanguageModelSentiment(SentimentModel):
         self._label_weights = self.model.get_output_embeddings().weight[self.label_ids].detach()
         self._decoder = self.model.get_decoder()
         self._cache_argument = _cache_keyword(self._decoder)
+        if prompts is not None and prompt_file is not None:
+            raise SentimentModelError("give prompts= or prompt_file=, not both")
         if prompts is None:
             shipped = model_dir is None and gguf_path is None and model == DEFAULT_LANGUAGE_MODEL
             if prompt_file is not None or (shipped and self.labels == LABELS):
