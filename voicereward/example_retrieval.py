@@ -27,7 +27,8 @@ def features(text: str) -> frozenset[str]:
 
 
 class ExampleRetriever:
-    """The ``k`` labelled examples that share the most words with a text.
+    """The ``k`` labelled examples nearest a text: the most shared words and word pairs, for
+    their number (the cosine of the two feature sets).
 
     Args:
         examples: ``(text, label word)`` pairs to choose from.
