@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from voicereward import calibration, calibration_fit, evaluation
+from voicereward import calibration, calibration_fit
 from voicereward.asr.sphinx_engine import PocketSphinxEngine
 
 EXTRA = "second_engine"
@@ -38,9 +38,7 @@ def main() -> None:
 
     def run_split(feedback, phrases, voices, scratch, split, rotate=False, progress=None):
         records = plain_run_split(feedback, phrases, voices, scratch, split, rotate, progress)
-        clips = []  # run_split's clips are still on disk: read its manifests again
-        for v in range(len(voices)):
-            clips += evaluation.read_manifest(scratch / split / f"voice{v}" / "manifest.csv")
+        clips = calibration_fit.split_clips(scratch, split, len(voices))  # still on disk
         for clip, record in zip(clips, records, strict=True):
             started = time.perf_counter()
             text = sphinx.transcribe(str(clip.path)).text

@@ -51,9 +51,7 @@ def main() -> None:
 
     def run_split(feedback, phrases, voices, scratch, split, rotate=False, progress=None):
         split_records = plain_run_split(feedback, phrases, voices, scratch, split, rotate, progress)
-        clips = []  # run_split's clips are still on disk: read its manifests again
-        for v in range(len(voices)):
-            clips += evaluation.read_manifest(scratch / split / f"voice{v}" / "manifest.csv")
+        clips = calibration_fit.split_clips(scratch, split, len(voices))  # still on disk
         wanted = split == "test" or tuple(voices) == (calibration_fit.SEEN_NEURAL_VOICE,)
         for clip, record in zip(clips, split_records, strict=True):
             record["second_text"] = record["second_score"] = None

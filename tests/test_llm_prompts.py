@@ -11,7 +11,7 @@ from llm_helpers import save_tiny_lm
 
 from voicereward import llm_prompts, llm_sentiment
 from voicereward.llm_sentiment import LABELS, LanguageModelSentiment
-from voicereward.sentiment import SentimentModelError
+from voicereward.sentiment import SentimentModelError, load_sentiment
 from voicereward.sentiment_student import development_lists, student_exclusions
 from voicereward.utterances import Utterance
 
@@ -131,8 +131,9 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
         len(retriever.examples) + len(in_prompts) == record["provenance"]["training_set_utterances"]
     )
     assert llm_prompts.retriever_of({**record, "retrieval": None}) is None
-    # a built file is read back whole with prompt_file=
-    reread = LanguageModelSentiment(model_dir=tiny_lm_dir, prompt_file=out)
+    # a built file is read back whole with prompt_file=, as the README's call does
+    monkeypatch.undo()  # the real backend class again
+    reread = load_sentiment("llm", model_dir=tiny_lm_dir, prompt_file=out)
     assert len(reread.prompt_lengths) == 2 and reread.retriever.examples == retriever.examples
     assert torch.allclose(reread.label_offsets, made[0].label_offsets)
     with pytest.raises(SentimentModelError, match="prompt file is missing"):

@@ -159,12 +159,12 @@ def run_split(
 
     ``rotate``: phrase ``i`` is spoken by voice ``i mod len(voices)`` only (every voice
     represented at a third of the cost with three voices)."""
-    clips = []
     for v, voice in enumerate(voices):
         chosen = [p for i, p in enumerate(phrases) if not rotate or i % len(voices) == v]
-        folder = scratch / split / f"voice{v}"
-        manifest = tts.write_synthesized_set(chosen, folder, voices=[voice], snrs_db=SNRS_DB)
-        clips += evaluation.read_manifest(manifest)
+        tts.write_synthesized_set(
+            chosen, _voice_folder(scratch, split, v), voices=[voice], snrs_db=SNRS_DB
+        )
+    clips = split_clips(scratch, split, len(voices))
     records = []
     for start in range(0, len(clips), 8):
         chunk = clips[start : start + 8]
@@ -187,6 +187,19 @@ def run_split(
         if progress is not None:
             progress(len(records), len(clips))
     return records
+
+
+def _voice_folder(scratch: Path, split: str, voice_index: int) -> Path:
+    return scratch / split / f"voice{voice_index}"
+
+
+def split_clips(scratch: Path, split: str, voice_count: int) -> list[Any]:
+    """The clips :func:`run_split` spoke into ``scratch``, in the order of its records (for
+    checks that hear them again while they are on disk)."""
+    clips = []
+    for v in range(voice_count):
+        clips += evaluation.read_manifest(_voice_folder(scratch, split, v) / "manifest.csv")
+    return clips
 
 
 THRESHOLD_GROUP = "validation_neural"

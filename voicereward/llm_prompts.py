@@ -145,11 +145,8 @@ def build(
     fit_set = random.Random(seed + sets).sample(pool, fit_texts)
     # the retrieval examples: every generated text not in a prompt (a fit text is never shown
     # its own labelled copy: the retriever skips the text itself)
-    retrieval = None
-    if retrieved:
-        examples = [[u.text, LABEL_WORDS[u.label]] for u in pool]
-        retrieval = {"k": retrieved, "examples": examples}
-    retriever = retriever_of({"retrieval": retrieval})
+    examples = [(u.text, LABEL_WORDS[u.label]) for u in pool]
+    retriever = ExampleRetriever(examples, retrieved) if retrieved else None
     lm = llm_sentiment.LanguageModelSentiment(model=name, prompts=prompts, retriever=retriever)
     if progress:
         progress(f"fitting label offsets on {fit_texts} generated texts")
@@ -190,8 +187,8 @@ def build(
         "development_accuracy": development,
         "accuracy_rule": f"sign for +-1; |score| < {st.NEUTRAL_MAX} for 0",
     }
-    if retrieval is not None:
-        record["retrieval"] = retrieval
+    if retriever is not None:
+        record["retrieval"] = {"k": retrieved, "examples": [list(e) for e in examples]}
         record["provenance"]["retrieval"] = (
             "the k generated examples nearest each text by word overlap, between the prompt "
             "and the text (voicereward.example_retrieval)"

@@ -519,6 +519,8 @@ _OPTIONS = {
         "model_dir",
         "prompts",
         "label_offsets",
+        "retriever",
+        "prompt_file",
         "labels",
         "batch_size",
     },
