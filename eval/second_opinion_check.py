@@ -28,7 +28,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from voicereward import calibration, calibration_fit, evaluation
+from voicereward import calibration, calibration_fit
 from voicereward.asr import load_engine
 from voicereward.audio import SAMPLE_RATE, load_audio
 from voicereward.text import normalize
@@ -74,17 +74,19 @@ def main() -> None:
     for r in records:
         r["p"] = model.probability(r["signals"]) if r["heard"] else None
 
-    def answered(r: dict, floor: float) -> bool:
-        if r["score"] is None:
-            return False
-        if r["p"] >= threshold:
-            return True
-        agrees = r["second_score"] is not None and r["second_score"] * r["score"] > 0
-        return r["p"] >= floor and agrees
+    def agrees(r: dict) -> bool:
+        return r["second_score"] is not None and r["second_score"] * r["score"] > 0
 
-    def figures(rs: list[dict], floor: float) -> tuple[float, float]:
-        given = [r for r in rs if answered(r, floor)]
-        return len(given) / len(rs), sum(r["wrong"] for r in given) / len(rs)
+    def second_confidence(r: dict) -> float | None:
+        # a clip below the gate is given back at a floor only if base agrees: as a confidence
+        # that the calibrator's own threshold rule and gate figures can read (-1: never)
+        if r["p"] is None or r["score"] is None or r["p"] >= threshold or agrees(r):
+            return r["p"]
+        return -1.0
+
+    def figures(rs: list[dict], confidences: list, at: float) -> tuple[float, float]:
+        gate = calibration_fit.gate_figures(rs, confidences, at)
+        return gate["coverage"], gate["wrong_sign_rate"]
 
     def by_condition(rs: list[dict]) -> dict[str, list[dict]]:
         grouped = defaultdict(list)
@@ -93,26 +95,22 @@ def main() -> None:
         return dict(sorted(grouped.items()))
 
     groups = calibration_fit.report_groups(records, HELD_OUT_FAMILY)
-    validation = by_condition(groups[calibration_fit.THRESHOLD_GROUP])
-    floor = next(
-        (
-            f
-            for f in evaluation.THRESHOLDS
-            if all(
-                figures(rs, f)[1] <= calibration_fit.TARGETS[c][0] for c, rs in validation.items()
-            )
-        ),
+    validation = groups[calibration_fit.THRESHOLD_GROUP]
+    floor = min(
+        calibration_fit.choose_threshold(validation, [second_confidence(r) for r in validation]),
         threshold,
     )
-    floor = min(floor, threshold)
     print(f"min_confidence {threshold:.2f}; second-opinion floor (hibari validation) {floor:.2f}")
     for name, rs in groups.items():
         if name == "validation_espeak" or not rs:
             continue  # base did not hear them
         for condition, sub in by_condition(rs).items():
-            gate, chosen, every = figures(sub, 1.0), figures(sub, floor), figures(sub, 0.0)
+            plain = [r["p"] for r in sub]
+            second = [second_confidence(r) for r in sub]
+            gate = figures(sub, plain, threshold)
+            chosen, every = figures(sub, second, floor), figures(sub, second, 0.0)
             below = [r for r in sub if r["p"] is not None and r["p"] < threshold]
-            same_sign = [r for r in below if answered(r, 0.0)]
+            same_sign = [r for r in below if r["score"] is not None and agrees(r)]
             same_text = [
                 r
                 for r in below

@@ -108,8 +108,7 @@ def retriever_of(record: dict) -> ExampleRetriever | None:
     retrieval = record.get("retrieval")
     if not retrieval:
         return None
-    examples = [(text, label) for text, label in retrieval["examples"]]
-    return ExampleRetriever(examples, retrieval["k"])
+    return ExampleRetriever(retrieval["examples"], retrieval["k"])
 
 
 def read(path: str | Path = PROMPT_FILE) -> tuple[list[Prompt], list[dict[str, float]], dict]:

@@ -255,6 +255,19 @@ class LanguageModelSentiment(SentimentModel):
     ) -> None:
         # one name per language model: a calibrator fitted with one does not apply to another
         super().__init__(LLM_MODEL if model == DEFAULT_LANGUAGE_MODEL else f"{LLM_MODEL}:{model}")
+        # the prompt source is checked before the model's slow load
+        if prompts is not None and prompt_file is not None:
+            raise SentimentModelError("give prompts= or prompt_file=, not both")
+        shipped = model_dir is None and gguf_path is None and model == DEFAULT_LANGUAGE_MODEL
+        from_file = prompts is None and (
+            prompt_file is not None or (shipped and tuple(labels) == LABELS)
+        )
+        path = Path(prompt_file or llm_prompts.PROMPT_FILE)
+        if from_file and not path.is_file():
+            raise SentimentModelError(
+                f"the llm backend's prompt file is missing ({path}): reinstall "
+                "voicereward, or rebuild it with 'voicereward sentiment llm-prompts'"
+            )
         import torch
 
         self._torch = torch
@@ -291,21 +304,11 @@ class LanguageModelSentiment(SentimentModel):
         self._label_weights = self.model.get_output_embeddings().weight[self.label_ids].detach()
         self._decoder = self.model.get_decoder()
         self._cache_argument = _cache_keyword(self._decoder)
-        if prompts is not None and prompt_file is not None:
-            raise SentimentModelError("give prompts= or prompt_file=, not both")
-        if prompts is None:
-            shipped = model_dir is None and gguf_path is None and model == DEFAULT_LANGUAGE_MODEL
-            if prompt_file is not None or (shipped and self.labels == LABELS):
-                path = Path(prompt_file or llm_prompts.PROMPT_FILE)
-                if not path.is_file():
-                    raise SentimentModelError(
-                        f"the llm backend's prompt file is missing ({path}): reinstall "
-                        "voicereward, or rebuild it with 'voicereward sentiment llm-prompts'"
-                    )
-                prompts, label_offsets, record = llm_prompts.read(path)
-                retriever = llm_prompts.retriever_of(record)
-            else:
-                prompts = PROMPTS
+        if from_file:
+            prompts, label_offsets, record = llm_prompts.read(path)
+            retriever = llm_prompts.retriever_of(record)
+        elif prompts is None:
+            prompts = PROMPTS
         if label_offsets is not None and len(label_offsets) != len(prompts):
             raise SentimentModelError(
                 f"{len(label_offsets)} label offset sets for {len(prompts)} prompts"
