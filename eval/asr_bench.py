@@ -1,10 +1,10 @@
 """ASR benchmark: engine x voice x noise -> exact sentence matches, WER, latency, load, RSS.
 
-Speech is synthesized with espeak-ng (:mod:`voicereward.tts`), so the run is reproducible and
+Speech is synthesized with espeak-ng (:mod:`voicereward.speech.tts`), so the run is reproducible and
 offline. Each engine runs in its own fresh process, so its load time and peak RSS are its own.
 Latency is wall-clock seconds per utterance (``p50``/``p95``) and the process CPU time per
 utterance (``cpu50``, all threads), which is less distorted when other jobs share the cores.
-"Exact" compares :func:`voicereward.asr.text.normalize_text` of the transcript and of the
+"Exact" compares :func:`voicereward.speech.asr.text.normalize_text` of the transcript and of the
 phrase (lower case, punctuation dropped, contractions kept as spoken).
 
 Examples::
@@ -36,11 +36,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from voicereward.asr.text import normalize_text, word_error_rate  # noqa: E402
-from voicereward.audio import add_noise  # noqa: E402
 from voicereward.corpora import load_dataset  # noqa: E402
 from voicereward.resources import corpus_file  # noqa: E402
-from voicereward.tts import DEFAULT_VOICES, condition_name, synthesize  # noqa: E402
+from voicereward.speech.asr.text import normalize_text, word_error_rate  # noqa: E402
+from voicereward.speech.audio import add_noise  # noqa: E402
+from voicereward.speech.tts import DEFAULT_VOICES, condition_name, synthesize  # noqa: E402
 
 HELDOUT_PATH = corpus_file("heldout_feedback.csv")
 NOISE_SEED = 1234
@@ -126,7 +126,7 @@ def synthesize_clips(texts: list[str], voices: list[str], snrs: list[float | Non
 
 def run_engine(name: str, options: dict, clips: list[Clip], queue) -> None:
     """Child process: load the engine, transcribe every clip, report through ``queue``."""
-    from voicereward.asr import load_engine
+    from voicereward.speech.asr import load_engine
 
     started = time.perf_counter()
     engine = load_engine(name, **options)

@@ -27,10 +27,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from voicereward import sentiment_student as student  # noqa: E402
-from voicereward import sentiment_train as st  # noqa: E402
+from voicereward.language import student  # noqa: E402
+from voicereward.language.training import head as st  # noqa: E402
+from voicereward.language.training.utterances import generate  # noqa: E402
 from voicereward.text import normalize  # noqa: E402
-from voicereward.utterances import generate  # noqa: E402
 
 
 def generated_texts() -> set[str]:

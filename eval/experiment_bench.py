@@ -3,9 +3,9 @@
 Both train the same kind of run (Table 3 defaults, Adam, baseline schedule, the default
 rendered images) for ``--episodes`` episodes, in this one process:
 
-1. sequential: ``--sequential-runs`` runs of :func:`voicereward.dqn.train`, one after another,
+1. sequential: ``--sequential-runs`` runs of :func:`voicereward.rl.dqn.train`, one after another,
    on one torch thread;
-2. batched: ``--batch`` runs at once with :func:`voicereward.ensemble.train_ensemble`, on
+2. batched: ``--batch`` runs at once with :func:`voicereward.rl.ensemble.train_ensemble`, on
    ``--threads`` torch threads (``voicereward experiment`` uses all cores in one process on
    2 cores: ``--threads 2`` measures that; its wall-clock projection is the one to read).
 
@@ -27,9 +27,9 @@ import json
 import os
 import time
 
-from voicereward.dqn import DQNConfig, train
-from voicereward.ensemble import train_ensemble
-from voicereward.env import load_images
+from voicereward.rl.dqn import DQNConfig, train
+from voicereward.rl.ensemble import train_ensemble
+from voicereward.rl.env import load_images
 
 GRID_RUNS = 300
 GRID_EPISODES = 20_000

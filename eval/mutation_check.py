@@ -90,35 +90,35 @@ MUTATIONS = (
     # --- the DQN's optimizers ---
     Mutation(
         'make_optimizer("adagrad") builds Adam',
-        "voicereward/dqn.py",
+        "voicereward/rl/dqn.py",
         "return torch.optim.Adagrad(parameters, lr=learning_rate, fused=True)",
         "return torch.optim.Adam(parameters, lr=learning_rate, fused=True)",
         ("tests/test_dqn.py",),
     ),
     Mutation(
         "make_optimizer ignores the learning rate (SGD at 0.01)",
-        "voicereward/dqn.py",
+        "voicereward/rl/dqn.py",
         "return torch.optim.SGD(parameters, lr=learning_rate, fused=True)",
         "return torch.optim.SGD(parameters, lr=0.01, fused=True)",
         ("tests/test_dqn.py",),
     ),
     Mutation(
         "train() always uses Adam",
-        "voicereward/dqn.py",
+        "voicereward/rl/dqn.py",
         TRAIN_OPTIMIZER,
         'optimizer = make_optimizer("adam", q_network.parameters(), config.learning_rate)',
         ("tests/test_dqn.py",),
     ),
     Mutation(
         "train() ignores the configured learning rate",
-        "voicereward/dqn.py",
+        "voicereward/rl/dqn.py",
         TRAIN_OPTIMIZER,
         "optimizer = make_optimizer(config.optimizer, q_network.parameters(), 0.001)",
         ("tests/test_dqn.py",),
     ),
     Mutation(
         "convergence needs more than the threshold (>= becomes >)",
-        "voicereward/dqn.py",
+        "voicereward/rl/dqn.py",
         "return all(value >= threshold for value in accuracy.values())",
         "return all(value > threshold for value in accuracy.values())",
         ("tests/test_dqn.py",),
@@ -126,28 +126,28 @@ MUTATIONS = (
     # --- the experiment report ---
     Mutation(
         "the report's 95% interval bounds swapped",
-        "voicereward/experiment_report.py",
+        "voicereward/experiments/report.py",
         "            low, high = cell.ci95\n            row += [",
         "            high, low = cell.ci95\n            row += [",
         REPORT_TESTS,
     ),
     Mutation(
         "settings.json's ci95 is [0, 1]",
-        "voicereward/experiment_report.py",
+        "voicereward/experiments/report.py",
         '"ci95": list(s.ci95),',
         '"ci95": [0.0, 1.0],',
         REPORT_TESTS,
     ),
     Mutation(
         "the Wilson interval at 90% instead of 95%",
-        "voicereward/experiment_report.py",
+        "voicereward/experiments/report.py",
         'proportion_ci(0.95, method="wilson")',
         'proportion_ci(0.90, method="wilson")',
         REPORT_TESTS,
     ),
     Mutation(
         "`experiment` prints the interval bounds swapped",
-        "voicereward/cli.py",
+        "voicereward/cli/main.py",
         "        low, high = cell.ci95\n        paper =",
         "        high, low = cell.ci95\n        paper =",
         REPORT_TESTS,
@@ -170,21 +170,21 @@ MUTATIONS = (
     # --- the reward ---
     Mutation(
         "the reward is not scaled",
-        "voicereward/reward.py",
+        "voicereward/reward/pipeline.py",
         "reward=None if reason is not None else self.scale * score,",
         "reward=None if reason is not None else score,",
         ("tests/test_reward.py",),
     ),
     Mutation(
         "the ASR-confidence gate (no calibrator) lets low confidence through",
-        "voicereward/reward.py",
+        "voicereward/reward/pipeline.py",
         "and asr_confidence < self.min_confidence",
         "and asr_confidence < 0.0",
         ("tests/test_reward.py",),
     ),
     Mutation(
         "the calibrated gate lets low-confidence transcripts through",
-        "voicereward/reward.py",
+        "voicereward/reward/pipeline.py",
         "if confidence < self.min_confidence:",
         "if confidence < 0.0:",
         ("tests/test_abstention.py",),
@@ -192,28 +192,28 @@ MUTATIONS = (
     # --- the sentence encoders' fast inference path ---
     Mutation(
         "the lean BERT forward ignores padding",
-        "voicereward/bert_inference.py",
+        "voicereward/language/bert_inference.py",
         "context = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)",
         "context = F.scaled_dot_product_attention(q, k, v)",
         ("tests/test_bert_inference.py",),
     ),
     Mutation(
         "the lean BERT forward uses the tanh approximation of GELU",
-        "voicereward/bert_inference.py",
+        "voicereward/language/bert_inference.py",
         "middle = F.gelu(torch.addmm(mid_b, hidden, mid_w))",
         'middle = F.gelu(torch.addmm(mid_b, hidden, mid_w), approximate="tanh")',
         ("tests/test_bert_inference.py",),
     ),
     Mutation(
         "input-major storage loses the transpose (weights scrambled)",
-        "voicereward/fast_linear.py",
+        "voicereward/language/fast_linear.py",
         "layer.weight.data = storage.view(layer.in_features, layer.out_features).T",
         "layer.weight.data = storage.view(layer.out_features, layer.in_features)",
         ("tests/test_fast_linear.py",),
     ),
     Mutation(
         "the student drops its top fine-tuned layer",
-        "voicereward/sentiment_student.py",
+        "voicereward/language/student.py",
         "depth = trained[-1] + 1",
         "depth = trained[-1]",
         ("tests/test_sentiment_student.py", "-k", "shallower or committed_accuracies"),
@@ -221,14 +221,14 @@ MUTATIONS = (
     # --- the llm backend's joint prompt pass ---
     Mutation(
         "left-padded prompts start at the padding's position, not at 0",
-        "voicereward/llm_sentiment.py",
+        "voicereward/language/llm.py",
         "positions = (mask.cumsum(dim=1) - 1).clamp(min=0)",
         "positions = torch.arange(width).expand(len(prompts), -1)",
         ("tests/test_llm_sentiment.py", "-k", "cached"),
     ),
     Mutation(
         "texts attend to the prompts' left padding",
-        "voicereward/llm_sentiment.py",
+        "voicereward/language/llm.py",
         "[self._prefix_mask.repeat_interleave(n, dim=0), real.repeat(len(lengths), 1)]",
         "[torch.ones_like(self._prefix_mask).repeat_interleave(n, dim=0), "
         "real.repeat(len(lengths), 1)]",
@@ -236,7 +236,7 @@ MUTATIONS = (
     ),
     Mutation(
         "the fitted label offsets are ignored",
-        "voicereward/llm_sentiment.py",
+        "voicereward/language/llm.py",
         "(raw.clamp_min(1e-12).log() + self.label_offsets[:, None, :]).softmax(2)",
         "raw.clamp_min(1e-12).log().softmax(2)",
         ("tests/test_llm_prompts.py", "-k", "offsets_replace"),

@@ -1,7 +1,7 @@
 """to_reward benchmark: latency per utterance, batched throughput, peak RSS.
 
 Speech is the dataset spoken by espeak-ng voices (1-2 s clips), so the run is reproducible and
-offline. It measures the default :class:`voicereward.reward.VoiceFeedback` (the same object
+offline. It measures the default :class:`voicereward.reward.pipeline.VoiceFeedback` (the same object
 ``to_reward`` uses):
 
 - load time of the models;
@@ -30,10 +30,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from voicereward.audio import SAMPLE_RATE  # noqa: E402
 from voicereward.corpora import load_dataset  # noqa: E402
-from voicereward.reward import VoiceFeedback  # noqa: E402
-from voicereward.tts import synthesize  # noqa: E402
+from voicereward.reward.pipeline import VoiceFeedback  # noqa: E402
+from voicereward.speech.audio import SAMPLE_RATE  # noqa: E402
+from voicereward.speech.tts import synthesize  # noqa: E402
 
 
 def percentile(values: list[float], q: float) -> float:

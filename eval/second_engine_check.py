@@ -20,8 +20,8 @@ import sys
 import time
 from pathlib import Path
 
-from voicereward import calibration, calibration_fit
-from voicereward.asr.sphinx_engine import PocketSphinxEngine
+from voicereward.reward import calibration, calibration_fit
+from voicereward.speech.asr.sphinx_engine import PocketSphinxEngine
 
 EXTRA = "second_engine"
 

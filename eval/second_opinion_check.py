@@ -28,9 +28,9 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from voicereward import calibration, calibration_fit
-from voicereward.asr import load_engine
-from voicereward.audio import SAMPLE_RATE, load_audio
+from voicereward.reward import calibration, calibration_fit
+from voicereward.speech.asr import load_engine
+from voicereward.speech.audio import SAMPLE_RATE, load_audio
 from voicereward.text import normalize
 
 HELD_OUT_FAMILY = ("piper:joe",)

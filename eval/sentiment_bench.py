@@ -48,9 +48,10 @@ sys.path.insert(0, str(REPO))
 
 import torch  # noqa: E402
 
-from voicereward import sentiment_train as st  # noqa: E402
-from voicereward.sentiment import SentenceEncoder, load_sentiment, negation_features  # noqa: E402
-from voicereward.sentiment_student import evaluation_lists  # noqa: E402
+from voicereward.language import load_sentiment  # noqa: E402
+from voicereward.language.base import SentenceEncoder, negation_features  # noqa: E402
+from voicereward.language.student import evaluation_lists  # noqa: E402
+from voicereward.language.training import head as st  # noqa: E402
 
 ABLATIONS: list[tuple[str, tuple[str, ...], str]] = [
     ("lexicon only", ("lexicon",), "negation"),

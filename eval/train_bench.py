@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from voicereward.dqn import DQNConfig, is_converged, train
-from voicereward.env import ENV_ID, TableTaskConfig, load_images, optimal_action
-from voicereward.images import STATES, ImageBank
+from voicereward.rl.dqn import DQNConfig, is_converged, train
+from voicereward.rl.env import ENV_ID, TableTaskConfig, load_images, optimal_action
+from voicereward.rl.images import STATES, ImageBank
 
 
 def held_out_accuracy(actions: np.ndarray, bank: ImageBank) -> dict[str, float]:
@@ -84,7 +84,7 @@ def bench_sb3(max_seconds: float, eval_every_steps: int, seed: int) -> dict:
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import voicereward.env  # noqa: F401  (registers the environment id)
+    import voicereward.rl.env  # noqa: F401  (registers the environment id)
 
     test_bank = load_images(TableTaskConfig().images).test
     progress = _Sb3Progress()

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import soundfile as sf
 
-from voicereward.env import ImageConfig, TableTaskConfig
-from voicereward.reward import Feedback
+from voicereward.reward.pipeline import Feedback
+from voicereward.rl.env import ImageConfig, TableTaskConfig
 
 SMALL = {
     "episodes": 40,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from voicereward.sentiment import default_encoder_path
+from voicereward.language.base import default_encoder_path
 
 
 def save_tiny_lm(folder: Path) -> Path:

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from live_helpers import SMALL, wait_for, wav_bytes
 
-from voicereward.asr import Transcript
-from voicereward.audio import SAMPLE_RATE
-from voicereward.calibration import SIGNALS, Calibrator
-from voicereward.feedback import VoiceTrainer
 from voicereward.live.session import LiveOptions, LiveSession
-from voicereward.reward import VoiceFeedback
+from voicereward.reward.calibration import SIGNALS, Calibrator
+from voicereward.reward.pipeline import VoiceFeedback
+from voicereward.rl.feedback import VoiceTrainer
+from voicereward.speech.asr import Transcript
+from voicereward.speech.audio import SAMPLE_RATE
 
 SPEECH = (0.3 * np.sin(np.linspace(0, 900, SAMPLE_RATE))).astype(np.float32)
 

@@ -1,12 +1,12 @@
-"""voicereward.enhance: each front-end keeps length and rate and takes noise out."""
+"""voicereward.speech.enhance: each front-end keeps length and rate and takes noise out."""
 
 import numpy as np
 import pytest
 
-from voicereward.audio import add_noise
-from voicereward.enhance import ENHANCERS, get_enhancer
 from voicereward.errors import UserError
-from voicereward.tts import synthesize
+from voicereward.speech.audio import add_noise
+from voicereward.speech.enhance import ENHANCERS, get_enhancer
+from voicereward.speech.tts import synthesize
 
 
 @pytest.mark.parametrize("name", ENHANCERS)

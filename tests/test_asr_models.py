@@ -1,11 +1,12 @@
-"""voicereward.asr.models: assembling a split model once, verified, atomically; clear errors."""
+"""voicereward.speech.asr.models: assembling a split model once, verified, atomically; clear
+errors."""
 
 import hashlib
 
 import pytest
 
-from voicereward.asr import models
-from voicereward.asr.base import ASRError
+from voicereward.speech.asr import models
+from voicereward.speech.asr.base import ASRError
 
 
 @pytest.fixture

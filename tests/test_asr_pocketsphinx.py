@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from voicereward.asr import NO_SPEECH, OUT_OF_GRAMMAR, ASRError, load_engine
-from voicereward.asr.sphinx_engine import jsgf_grammar
-from voicereward.audio import SAMPLE_RATE
-from voicereward.tts import synthesize
+from voicereward.speech.asr import NO_SPEECH, OUT_OF_GRAMMAR, ASRError, load_engine
+from voicereward.speech.asr.sphinx_engine import jsgf_grammar
+from voicereward.speech.audio import SAMPLE_RATE
+from voicereward.speech.tts import synthesize
 
 GRAMMAR = ["Well done", "Good job", "Too high", "Try again", "That is not how you do it"]
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from voicereward.asr.snap import PhraseSnapper
+from voicereward.speech.asr.snap import PhraseSnapper
 
 PHRASES = ["Strict", "Gross", "Well done", "Wrong way"]
 
@@ -38,7 +38,7 @@ def test_bad_arguments():
 
 
 def test_the_sound_cache_stays_bounded(monkeypatch):
-    from voicereward.asr import snap
+    from voicereward.speech.asr import snap
 
     monkeypatch.setattr(snap, "_CACHE_LIMIT", 8)
     snapper = PhraseSnapper(PHRASES, max_distance=0.3)

@@ -1,8 +1,8 @@
-"""voicereward.asr.text: the normalisation behind "exact match", and word error rate."""
+"""voicereward.speech.asr.text: the normalisation behind "exact match", and word error rate."""
 
 import pytest
 
-from voicereward.asr.text import normalize_text, word_error_rate, word_errors
+from voicereward.speech.asr.text import normalize_text, word_error_rate, word_errors
 
 
 @pytest.mark.parametrize(

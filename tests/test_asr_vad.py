@@ -1,11 +1,11 @@
-"""voicereward.vad: speech is detected; silence, tones and noise are not."""
+"""voicereward.speech.vad: speech is detected; silence, tones and noise are not."""
 
 import numpy as np
 import pytest
 
-from voicereward.audio import SAMPLE_RATE, add_noise
-from voicereward.tts import synthesize
-from voicereward.vad import DEFAULT_DETECTOR, speech_probabilities
+from voicereward.speech.audio import SAMPLE_RATE, add_noise
+from voicereward.speech.tts import synthesize
+from voicereward.speech.vad import DEFAULT_DETECTOR, speech_probabilities
 
 
 def _tone(frequency: float, seconds: float = 1.0) -> np.ndarray:

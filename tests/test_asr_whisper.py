@@ -5,11 +5,11 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from voicereward.asr import NO_SPEECH, ASRError, Transcript, load_engine, transcribe
-from voicereward.asr.text import normalize_text
-from voicereward.asr.whisper_engine import WhisperEngine
-from voicereward.audio import SAMPLE_RATE, pad_silence, save_audio
-from voicereward.tts import synthesize
+from voicereward.speech.asr import NO_SPEECH, ASRError, Transcript, load_engine, transcribe
+from voicereward.speech.asr.text import normalize_text
+from voicereward.speech.asr.whisper_engine import WhisperEngine
+from voicereward.speech.audio import SAMPLE_RATE, pad_silence, save_audio
+from voicereward.speech.tts import synthesize
 
 PHRASES = ["Try again", "Much better", "You can do better"]
 

@@ -1,4 +1,5 @@
-"""voicereward.audio: loading every accepted form, rejecting every bad one, resampling, noise."""
+"""voicereward.speech.audio: loading every accepted form, rejecting every bad one, resampling,
+noise."""
 
 import io
 import tracemalloc
@@ -7,7 +8,8 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from voicereward.audio import (
+from voicereward.errors import UserError
+from voicereward.speech.audio import (
     SAMPLE_RATE,
     AudioError,
     add_noise,
@@ -17,7 +19,6 @@ from voicereward.audio import (
     save_audio,
     trim_silence,
 )
-from voicereward.errors import UserError
 
 
 def tone(frequency: float, seconds: float, rate: int, amplitude: float = 0.5) -> np.ndarray:

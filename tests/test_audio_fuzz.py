@@ -1,4 +1,4 @@
-"""Fuzzing voicereward.audio.load_audio: random bytes and mutated WAV/FLAC/OGG files give
+"""Fuzzing voicereward.speech.audio.load_audio: random bytes and mutated WAV/FLAC/OGG files give
 usable samples or an AudioError, never another exception, and never cost more memory than
 the decoding bound allows.
 
@@ -18,7 +18,7 @@ import soundfile as sf
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from voicereward.audio import SAMPLE_RATE, AudioError, load_audio
+from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
 
 MAX_SECONDS = 10.0
 MEMORY_BOUND = 48_000_000

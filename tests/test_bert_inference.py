@@ -7,9 +7,9 @@ import dataclasses
 import pytest
 import torch
 
-from voicereward import bert_inference
-from voicereward.sentiment import EncoderHeadModel, SentenceEncoder
-from voicereward.sentiment_student import StudentModel
+from voicereward.language import bert_inference
+from voicereward.language.base import EncoderHeadModel, SentenceEncoder
+from voicereward.language.student import StudentModel
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""voicereward.calibration: the committed calibrator (loading, monotonicity, metadata), the
+"""voicereward.reward.calibration: the committed calibrator (loading, monotonicity, metadata), the
 logistic fit, the calibration error, the SNR estimate, and the threshold rule."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from voicereward import calibration_fit
-from voicereward.audio import add_noise
-from voicereward.calibration import (
+from voicereward.corpora import CORPORA_DIR, normalize
+from voicereward.reward import calibration_fit
+from voicereward.reward.calibration import (
     SIGNALS,
     CalibrationError,
     Calibrator,
@@ -22,8 +22,8 @@ from voicereward.calibration import (
     fit_logistic,
     reliability_bins,
 )
-from voicereward.corpora import CORPORA_DIR, normalize
-from voicereward.tts import synthesize
+from voicereward.speech.audio import add_noise
+from voicereward.speech.tts import synthesize
 
 
 @pytest.fixture(scope="module")

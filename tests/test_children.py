@@ -1,5 +1,5 @@
 """``voicereward experiment`` killed with ``kill -9`` leaves no process behind: its pool
-workers, manager and resource tracker end with it (voicereward.children)."""
+workers, manager and resource tracker end with it (voicereward.experiments.children)."""
 
 from __future__ import annotations
 

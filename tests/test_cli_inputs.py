@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 from click.testing import CliRunner
 
-from voicereward.audio import SAMPLE_RATE, save_audio
 from voicereward.cli import main
+from voicereward.speech.audio import SAMPLE_RATE, save_audio
 
 BAD_SEEDS = ["-1", str(2**32), str(2**70), "1.5", "zero"]
 

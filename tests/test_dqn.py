@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from voicereward.dqn import (
+from voicereward.errors import UserError
+from voicereward.rl.dqn import (
     OPTIMIZERS,
     DQNConfig,
     QNetwork,
@@ -17,10 +18,9 @@ from voicereward.dqn import (
     save_checkpoint,
     train,
 )
-from voicereward.env import ImageConfig, TableTaskConfig, load_images
-from voicereward.errors import UserError
-from voicereward.feedback import OracleTrainer
-from voicereward.fused_adadelta import FusedAdadelta
+from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
+from voicereward.rl.feedback import OracleTrainer
+from voicereward.rl.fused_adadelta import FusedAdadelta
 
 # The "easy image setting": one clean canonical view per state (like SB3's identity env).
 EASY = TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=4, nuisance=0.0))

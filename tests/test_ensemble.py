@@ -7,17 +7,17 @@ import numpy as np
 import pytest
 import torch
 
-from voicereward.dqn import OPTIMIZERS, DQNConfig, QNetwork, train
-from voicereward.ensemble import (
+from voicereward.errors import UserError
+from voicereward.rl.dqn import OPTIMIZERS, DQNConfig, QNetwork, train
+from voicereward.rl.ensemble import (
     StackedQNetworks,
     _gather_patches,
     _unfold,
     check_compatible,
     train_ensemble,
 )
-from voicereward.env import ImageConfig, TableTaskConfig, load_images
-from voicereward.errors import UserError
-from voicereward.feedback import TextTrainer
+from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
+from voicereward.rl.feedback import TextTrainer
 
 # Small rendered banks with nuisance, so runs differ in which images they draw.
 TASK = TableTaskConfig(images=ImageConfig(train_per_class=12, test_per_class=8, nuisance=0.5))

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from voicereward.env import (
+from voicereward.errors import UserError
+from voicereward.rl.env import (
     ACTIONS,
     ENV_ID,
     ImageConfig,
@@ -14,8 +15,7 @@ from voicereward.env import (
     optimal_action,
     transition,
 )
-from voicereward.errors import UserError
-from voicereward.images import STATES
+from voicereward.rl.images import STATES
 
 SMALL = TableTaskConfig(images=ImageConfig(train_per_class=3, test_per_class=2))
 

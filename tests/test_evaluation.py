@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from voicereward import evaluation
-from voicereward.evaluation import Clip, ManifestError
-from voicereward.reward import Feedback
+from voicereward.reward import evaluation
+from voicereward.reward.evaluation import Clip, ManifestError
+from voicereward.reward.pipeline import Feedback
 
 HEADER = "path,text,label,voice,condition\n"
 

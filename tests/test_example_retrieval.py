@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from voicereward.example_retrieval import ExampleRetriever, features
+from voicereward.language.example_retrieval import ExampleRetriever, features
 
 EXAMPLES = [
     ("Good job, well balanced", "positive"),

@@ -1,6 +1,6 @@
 """The feedback-error comparison: trainers that err in known ways, their errors counted."""
 
-from voicereward.experiment_feedback_errors import (
+from voicereward.experiments.feedback_errors import (
     BASELINE,
     TRAINER_CONDITIONS,
     TrainerCondition,
@@ -8,8 +8,8 @@ from voicereward.experiment_feedback_errors import (
     summarise_conditions,
     write_feedback_errors_report,
 )
-from voicereward.experiment_store import ResultStore
-from voicereward.experiments import base_config, build_feedback_source
+from voicereward.experiments.grid import base_config, build_feedback_source
+from voicereward.experiments.store import ResultStore
 
 TINY = base_config(None, None, 3, 2)
 CONDITIONS = (

@@ -8,8 +8,9 @@ from click.testing import CliRunner
 
 from voicereward.cli import main
 from voicereward.errors import UserError
-from voicereward.experiment_store import ResultStore, RunRecord
-from voicereward.experiment_sweep import (
+from voicereward.experiments.grid import base_config
+from voicereward.experiments.store import ResultStore, RunRecord
+from voicereward.experiments.sweep import (
     PAPER_BASELINE,
     conditions,
     nuisance_of,
@@ -19,7 +20,6 @@ from voicereward.experiment_sweep import (
     run_sweep,
     sweep_table,
 )
-from voicereward.experiments import base_config
 
 TINY = base_config(None, None, 3, 2)
 OPTIMIZERS = tuple(PAPER_BASELINE)

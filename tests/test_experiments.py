@@ -14,23 +14,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from voicereward import experiments
 from voicereward.cli import main
-from voicereward.dqn import DQNConfig, train
-from voicereward.env import ImageConfig, TableTaskConfig, load_images
 from voicereward.errors import UserError
-from voicereward.experiment_report import (
-    claim_verdict,
-    compare_consec,
-    consec_vs_baseline,
-    converged_at_thresholds,
-    paper_converged,
-    summarise,
-    wilson_interval,
-    write_report,
-)
-from voicereward.experiment_store import ResultStore, RunRecord
-from voicereward.experiments import (
+from voicereward.experiments import grid as experiments
+from voicereward.experiments.grid import (
     EVAL_SPLITS,
     base_config,
     build_feedback_source,
@@ -40,6 +27,19 @@ from voicereward.experiments import (
     run_key,
     split_batches,
 )
+from voicereward.experiments.report import (
+    claim_verdict,
+    compare_consec,
+    consec_vs_baseline,
+    converged_at_thresholds,
+    paper_converged,
+    summarise,
+    wilson_interval,
+    write_report,
+)
+from voicereward.experiments.store import ResultStore, RunRecord
+from voicereward.rl.dqn import DQNConfig, train
+from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
 
 TINY = DQNConfig(task=TableTaskConfig(images=ImageConfig(train_per_class=6, test_per_class=4)))
 ORACLE = build_feedback_source("oracle")
@@ -178,10 +178,10 @@ def test_experiment_results_are_the_runs_of_dqn_train_and_are_reused(tmp_path):
 
 _GRID_SCRIPT = """
 import sys
-from voicereward.dqn import DQNConfig
-from voicereward.env import ImageConfig, TableTaskConfig
-from voicereward.experiment_store import ResultStore
-from voicereward.experiments import build_feedback_source, plan_grid, run_experiment
+from voicereward.rl.dqn import DQNConfig
+from voicereward.rl.env import ImageConfig, TableTaskConfig
+from voicereward.experiments.store import ResultStore
+from voicereward.experiments.grid import build_feedback_source, plan_grid, run_experiment
 
 if __name__ == "__main__":  # the local backend spawns its workers
     images = ImageConfig(train_per_class=6, test_per_class=4)
@@ -421,8 +421,8 @@ def test_the_threshold_and_speech_conditions_are_part_of_the_key():
 
 
 def test_the_calibrated_gate_is_keyed_by_the_calibrator_file(tmp_path, monkeypatch):
-    from voicereward import calibration
-    from voicereward.experiments import _pipeline_config
+    from voicereward.experiments.grid import _pipeline_config
+    from voicereward.reward import calibration
 
     ungated = _pipeline_config("voice", snr_db=10.0)
     gated = _pipeline_config("voice", snr_db=10.0, min_confidence="calibrated")

@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch import nn
 
-from voicereward.fast_linear import is_input_major, store_weights_input_major
+from voicereward.language.fast_linear import is_input_major, store_weights_input_major
 
 
 def test_relayout_keeps_layers_values_keys_and_outputs():
@@ -32,7 +32,7 @@ def test_loading_weights_afterwards_keeps_the_layout():
 
 
 def test_the_sentence_encoders_score_as_with_the_stock_layout():
-    from voicereward import sentiment_student
+    from voicereward.language import student as sentiment_student
 
     texts = ["No, the other way.", "good job", "not even close", "Spot on!"]
     model = sentiment_student.StudentModel()  # not the shared instance: this test changes it

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from voicereward.errors import UserError
-from voicereward.feedback import (
+from voicereward.reward.pipeline import Feedback
+from voicereward.rl.feedback import (
     FeedbackSchedule,
     OracleTrainer,
     SignFlipTrainer,
@@ -14,7 +15,6 @@ from voicereward.feedback import (
     VoiceTrainer,
     make_trainer,
 )
-from voicereward.reward import Feedback
 
 
 @dataclass(frozen=True)

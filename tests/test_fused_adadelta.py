@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from voicereward import fused_adadelta
-from voicereward.fused_adadelta import FusedAdadelta
+from voicereward.rl import fused_adadelta
+from voicereward.rl.fused_adadelta import FusedAdadelta
 
 SHAPES = [(6, 5, 4), (7,), (3, 1, 9)]
 

@@ -5,7 +5,7 @@ import pytest
 from PIL import Image
 
 from voicereward.errors import UserError
-from voicereward.images import (
+from voicereward.rl.images import (
     IMAGE_SHAPE,
     STATES,
     SceneConfig,

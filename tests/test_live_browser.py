@@ -40,12 +40,12 @@ from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
 
-from voicereward.audio import SAMPLE_RATE, save_audio  # noqa: E402
-from voicereward.env import ImageConfig, TableTaskConfig  # noqa: E402
 from voicereward.live.server import create_app  # noqa: E402
 from voicereward.live.session import LiveOptions, LiveSession  # noqa: E402
-from voicereward.reward import VoiceFeedback  # noqa: E402
-from voicereward.tts import synthesize  # noqa: E402
+from voicereward.reward.pipeline import VoiceFeedback  # noqa: E402
+from voicereward.rl.env import ImageConfig, TableTaskConfig  # noqa: E402
+from voicereward.speech.audio import SAMPLE_RATE, save_audio  # noqa: E402
+from voicereward.speech.tts import synthesize  # noqa: E402
 
 PHRASE = "Well done"
 HOLD_SECONDS = 2.0

@@ -6,11 +6,11 @@ import gymnasium as gym
 from live_helpers import ScriptedListener, wait_for, wav_bytes
 from starlette.testclient import TestClient
 
-from voicereward.env import ENV_ID, ImageConfig, TableTaskConfig
-from voicereward.feedback import FeedbackSchedule
+from voicereward.live.feedback_source import LiveFeedback
 from voicereward.live.server import create_app
-from voicereward.live_feedback import LiveFeedback
-from voicereward.wrappers import INFO_KEY, VoiceFeedbackWrapper
+from voicereward.rl.env import ENV_ID, ImageConfig, TableTaskConfig
+from voicereward.rl.feedback import FeedbackSchedule
+from voicereward.rl.wrappers import INFO_KEY, VoiceFeedbackWrapper
 
 TASK = TableTaskConfig(images=ImageConfig(train_per_class=3, test_per_class=2, nuisance=0.0))
 LOCAL = "http://127.0.0.1:8000"

@@ -10,10 +10,7 @@ import pytest
 import torch
 from live_helpers import SMALL, ScriptedListener, wait_for, wav_bytes
 
-from voicereward.audio import AudioError
-from voicereward.dqn import train
 from voicereward.errors import UserError
-from voicereward.feedback import OracleTrainer
 from voicereward.live.record import SessionRecord
 from voicereward.live.session import (
     LiveOptions,
@@ -22,6 +19,9 @@ from voicereward.live.session import (
     config_from_dict,
     resolve_config,
 )
+from voicereward.rl.dqn import train
+from voicereward.rl.feedback import OracleTrainer
+from voicereward.speech.audio import AudioError
 
 FAST = LiveOptions(wait_seconds=0, checkpoint_seconds=0.05, eval_seconds=60)
 

@@ -9,11 +9,12 @@ import pytest
 import torch
 from llm_helpers import save_tiny_lm
 
-from voicereward import llm_prompts, llm_sentiment
-from voicereward.llm_sentiment import LABELS, LanguageModelSentiment
-from voicereward.sentiment import SentimentModelError, load_sentiment
-from voicereward.sentiment_student import development_lists, student_exclusions
-from voicereward.utterances import Utterance
+from voicereward.language import llm as llm_sentiment
+from voicereward.language import llm_prompts, load_sentiment
+from voicereward.language.base import SentimentModelError
+from voicereward.language.llm import LABELS, LanguageModelSentiment
+from voicereward.language.student import development_lists, student_exclusions
+from voicereward.language.training.utterances import Utterance
 
 
 def _utterances(n_per_stratum: int = 5) -> list[Utterance]:
@@ -148,8 +149,8 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
 
 @pytest.mark.slow
 def test_real_model_reproduces_the_recorded_development_accuracy():
-    from voicereward import sentiment_train as st
-    from voicereward.sentiment import load_sentiment
+    from voicereward.language import load_sentiment
+    from voicereward.language.training import head as st
 
     _, _, record = llm_prompts.read()
     model = load_sentiment("llm")

@@ -13,9 +13,10 @@ import pytest
 import torch
 from llm_helpers import save_tiny_lm
 
-from voicereward import llm_sentiment
-from voicereward.llm_sentiment import LanguageModelSentiment, verify_file
-from voicereward.sentiment import SentimentModelError, load_sentiment
+from voicereward.language import llm as llm_sentiment
+from voicereward.language import load_sentiment
+from voicereward.language.base import SentimentModelError
+from voicereward.language.llm import LanguageModelSentiment, verify_file
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,7 @@ def _full_prompt_probabilities(
 ):
     """Label probabilities from one uncached forward pass over the whole prompt + text
     (``retrieved``: the text's own examples, read with it)."""
-    from voicereward.llm_sentiment import INSTRUCTION, PROMPTS
+    from voicereward.language.llm import INSTRUCTION, PROMPTS
 
     examples = [(t, lab) for t, lab in PROMPTS[index] if lab in model.labels]
     prompt = INSTRUCTION + "".join(f"Feedback: {t}\nSentiment: {lab}\n\n" for t, lab in examples)
@@ -61,7 +62,7 @@ def test_cached_batched_scoring_equals_one_uncached_pass(tiny):
 def test_retrieved_examples_are_read_between_the_prompt_and_each_text(tiny_lm_dir):
     # Each text brings its own examples (of different lengths, so the batch is padded): every
     # text must read as if the prompt, its examples and the text had run alone, uncached.
-    from voicereward.example_retrieval import ExampleRetriever
+    from voicereward.language.example_retrieval import ExampleRetriever
 
     pool = [("well done indeed", "positive"), ("no not that way", "negative"), ("a cup", "neutral")]
     retriever = ExampleRetriever(pool, k=2)

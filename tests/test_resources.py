@@ -4,7 +4,9 @@ import tomllib
 from fnmatch import fnmatch
 from pathlib import Path
 
-from voicereward import corpora, resources, sentiment, sentiment_train
+from voicereward import corpora, resources
+from voicereward.language import base as sentiment
+from voicereward.language.training import head as sentiment_train
 from voicereward.live import server
 
 REPO = Path(__file__).resolve().parent.parent

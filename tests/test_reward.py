@@ -12,9 +12,9 @@ import threading
 import numpy as np
 import pytest
 
-from voicereward.asr import Transcript
-from voicereward.audio import SAMPLE_RATE, AudioError
-from voicereward.reward import VoiceFeedback
+from voicereward.reward.pipeline import VoiceFeedback
+from voicereward.speech.asr import Transcript
+from voicereward.speech.audio import SAMPLE_RATE, AudioError
 
 SPEECH = np.sin(np.linspace(0, 400, SAMPLE_RATE)).astype(np.float32) * 0.3
 

@@ -18,9 +18,9 @@ PROBE = f"""
 import json, sys, threading
 import torch
 torch.set_num_threads({CALLER_THREADS})
-from voicereward.reward import VoiceFeedback
-from voicereward.tts import synthesize
-from voicereward.vad import speech_probabilities
+from voicereward.reward.pipeline import VoiceFeedback
+from voicereward.speech.tts import synthesize
+from voicereward.speech.vad import speech_probabilities
 
 clip = synthesize("Well done, that was good")
 feedback = VoiceFeedback("pocketsphinx")

@@ -10,9 +10,12 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from voicereward import corpora, sentiment, sentiment_train
+from voicereward import corpora
 from voicereward.cli import main
-from voicereward.sentiment import label_values, load_sentiment, split_negation
+from voicereward.language import base as sentiment
+from voicereward.language import load_sentiment
+from voicereward.language.base import label_values, split_negation
+from voicereward.language.training import head as sentiment_train
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,11 @@ import json
 
 import pytest
 
-from voicereward import sentiment_student as student
-from voicereward import sentiment_train, utterances
-from voicereward.sentiment import STUDENT_PATH, SentimentModelError, load_sentiment
+from voicereward.files import file_sha256
+from voicereward.language import load_sentiment, student
+from voicereward.language.base import STUDENT_PATH, SentimentModelError
+from voicereward.language.training import head as sentiment_train
+from voicereward.language.training import utterances
 from voicereward.text import normalize
 
 
@@ -116,7 +118,7 @@ def test_metadata_describes_the_committed_weights():
             "heldout": sentiment_train.HELDOUT_PATH,
             "task_feedback": sentiment_train.TASK_FEEDBACK_PATH,
         }[name]
-        assert entry["sha256"] == sentiment_train.file_sha256(path)
+        assert entry["sha256"] == file_sha256(path)
 
 
 def test_committed_accuracies_are_what_the_shipped_model_measures():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from voicereward import corpora
-from voicereward.asr import text as asr_text
+from voicereward.speech.asr import text as asr_text
 from voicereward.text import normalize
 
 

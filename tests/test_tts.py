@@ -1,4 +1,5 @@
-"""voicereward.tts: espeak-ng and neural voices, determinism, and the synthesized-set writer."""
+"""voicereward.speech.tts: espeak-ng and neural voices, determinism, and the synthesized-set
+writer."""
 
 import csv
 import hashlib
@@ -7,10 +8,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from voicereward.audio import SAMPLE_RATE, load_audio
 from voicereward.cli import main
 from voicereward.errors import UserError
-from voicereward.tts import (
+from voicereward.speech.audio import SAMPLE_RATE, load_audio
+from voicereward.speech.tts import (
     DEFAULT_VOICES,
     HIBARI_VOICE,
     MANIFEST_COLUMNS,

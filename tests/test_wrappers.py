@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from voicereward.env import ENV_ID, ImageConfig, TableTaskConfig
 from voicereward.errors import UserError
-from voicereward.feedback import FeedbackSchedule, OracleTrainer, TextTrainer
-from voicereward.reward import Feedback
-from voicereward.wrappers import (
+from voicereward.reward.pipeline import Feedback
+from voicereward.rl.env import ENV_ID, ImageConfig, TableTaskConfig
+from voicereward.rl.feedback import FeedbackSchedule, OracleTrainer, TextTrainer
+from voicereward.rl.wrappers import (
     INFO_KEY,
     AudioFeedback,
     Step,

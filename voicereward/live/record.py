@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from voicereward.audio import save_audio
 from voicereward.errors import UserError
 from voicereward.files import write_atomic
+from voicereward.speech.audio import save_audio
 
 CONFIG_FILE = "session.json"
 EVENTS_FILE = "events.jsonl"

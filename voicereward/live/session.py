@@ -1,7 +1,7 @@
 """A live training session: the paper's DQN stepped one transition at a time, waiting for a
 person's spoken feedback.
 
-The loop is Algorithm 1 as :func:`voicereward.dqn.train` runs it (same network, optimizer,
+The loop is Algorithm 1 as :func:`voicereward.rl.dqn.train` runs it (same network, optimizer,
 seeds, epsilon-greedy, TD target, MSE loss, one gradient step per transition, target sync
 every ``target_sync_steps`` steps), with the Consec-VF schedule of section 4.2 made live:
 
@@ -15,7 +15,7 @@ every ``target_sync_steps`` steps), with the Consec-VF schedule of section 4.2 m
   is recorded but leaves the step waiting, so the person can say it again;
 - once the budget is spent, training runs on at full speed to ``episodes`` episodes.
 
-If every wait gets the feedback :class:`voicereward.feedback.OracleTrainer` would give, the
+If every wait gets the feedback :class:`voicereward.rl.feedback.OracleTrainer` would give, the
 session computes exactly the weights of ``dqn.train`` with the ``consec`` schedule (a test
 checks this).
 
@@ -43,8 +43,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from voicereward.audio import SAMPLE_RATE, AudioError, load_audio
-from voicereward.dqn import (
+from voicereward.errors import UserError
+from voicereward.live.record import SessionRecord
+from voicereward.reward.pipeline import Feedback
+from voicereward.rl.dqn import (
     DQNConfig,
     NetworkConfig,
     QNetwork,
@@ -54,7 +56,7 @@ from voicereward.dqn import (
     save_checkpoint,
     sync_target,
 )
-from voicereward.env import (
+from voicereward.rl.env import (
     ACTIONS,
     ImageConfig,
     RewardTable,
@@ -62,10 +64,8 @@ from voicereward.env import (
     TableTaskConfig,
     load_images,
 )
-from voicereward.errors import UserError
-from voicereward.images import STATES
-from voicereward.live.record import SessionRecord
-from voicereward.reward import Feedback
+from voicereward.rl.images import STATES
+from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +73,7 @@ CONFIG_VERSION = 1
 
 Listener = Callable[[np.ndarray, int], Feedback]
 """Turns an utterance (16 kHz mono float32 samples, rate) into a :class:`Feedback` record;
-a :class:`voicereward.reward.VoiceFeedback` is one."""
+a :class:`voicereward.reward.pipeline.VoiceFeedback` is one."""
 
 
 @dataclass(frozen=True)
@@ -228,7 +228,7 @@ class LiveSession:
 
     :param folder: the session folder (created, or resumed when it holds a session)
     :param listener: utterance -> :class:`Feedback` (the same pipeline as the simulated
-        trainer: a :class:`voicereward.reward.VoiceFeedback`)
+        trainer: a :class:`voicereward.reward.pipeline.VoiceFeedback`)
     :param overrides: :class:`DQNConfig` fields for a new session; for an existing one they
         must agree with the stored configuration
     :param options: waiting, limits and checkpoint cadence of this run
@@ -321,8 +321,8 @@ class LiveSession:
 
         Refused unstored (:class:`NotAccepted`) when ``step`` is not waiting or a cap on
         stored utterances is reached. The audio is validated
-        (:class:`voicereward.audio.AudioError` for anything that is not usable audio, too long
-        or too large to decode), stored in the session folder, and turned into feedback by the
+        (:class:`voicereward.speech.audio.AudioError` for anything that is not usable audio, too
+        long or too large to decode), stored in the session folder, and turned into feedback by the
         listener. The event is logged before the trainer can use it.
         """
         self._admit(step)
@@ -710,7 +710,7 @@ def td_loss(
     gamma: float,
 ) -> torch.Tensor:
     """MSE between ``Q(s, a)`` and the TD target ``r`` (terminal) or
-    ``r + gamma * max_a' Q_target(s', a')`` (Algorithm 1, as in :func:`voicereward.dqn.train`).
+    ``r + gamma * max_a' Q_target(s', a')`` (Algorithm 1, as in :func:`voicereward.rl.dqn.train`).
 
     :param q_values: the Q-values of ``s``, shape ``(1, n_actions)``, with their graph
     :param next_input: the preprocessed next observation, shape ``(1, C, H, W)``

@@ -1,0 +1,191 @@
+"""Where an experiment's finished runs live: one SQLite file, one transaction per run.
+
+Each run is stored the moment its batch returns, under its configuration hash
+(:func:`voicereward.experiments.grid.run_key`), in its own committed transaction with
+``synchronous=FULL``: a crash, Ctrl-C or ``kill -9`` loses at most the batches still being
+trained, never a stored run, and a stored run is never overwritten (``INSERT OR IGNORE``:
+the key says it is the same configuration, so it is the same result up to noise). Runs of
+different configurations have different keys, so one store can hold several grids (e.g.
+``--episodes 2000`` and ``20000``) without mixing them: readers ask for the keys they want.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from voicereward.rl.dqn import TrainResult
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    key TEXT PRIMARY KEY,
+    optimizer TEXT NOT NULL,
+    feedback TEXT NOT NULL,
+    trainer TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    episodes INTEGER NOT NULL,
+    converged INTEGER NOT NULL,
+    summary TEXT NOT NULL,
+    episode_losses BLOB NOT NULL,
+    code_fingerprint TEXT NOT NULL,
+    finished_at REAL NOT NULL
+)
+"""
+
+
+@dataclass
+class RunRecord:
+    """One finished run as stored.
+
+    :param key: hash of the run's full configuration
+    :param summary: :meth:`voicereward.rl.dqn.TrainResult.summary` (accuracy, steps, feedback,
+        the whole configuration)
+    :param episode_losses: mean training loss of each episode (float32)
+    :param code_fingerprint: hash of the training code that produced it
+    :param finished_at: Unix time the run was stored
+    """
+
+    key: str
+    optimizer: str
+    feedback: str
+    trainer: str
+    seed: int
+    episodes: int
+    converged: bool
+    summary: dict[str, Any]
+    episode_losses: np.ndarray
+    code_fingerprint: str
+    finished_at: float = 0.0
+
+    @classmethod
+    def from_result(
+        cls, key: str, trainer: str, result: TrainResult, code_fingerprint: str
+    ) -> RunRecord:
+        """The record of a finished :class:`~voicereward.rl.dqn.TrainResult`."""
+        config = result.config
+        return cls(
+            key=key,
+            optimizer=config.optimizer,
+            feedback=config.feedback,
+            trainer=trainer,
+            seed=config.seed,
+            episodes=config.episodes,
+            converged=result.converged,
+            summary=result.summary() | {"feedback_values": result.feedback_values},
+            episode_losses=result.episode_losses.astype(np.float32),
+            code_fingerprint=code_fingerprint,
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready, without the loss curve (it is in the store and the figures)."""
+        fields = asdict(self)
+        del fields["episode_losses"]
+        return fields
+
+
+class ResultStore:
+    """The SQLite store of finished runs.
+
+    :param path: the database file (created with its folder if missing)
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._connection = sqlite3.connect(self.path, isolation_level=None, timeout=30)
+        self._connection.execute("PRAGMA journal_mode=WAL")
+        self._connection.execute("PRAGMA synchronous=FULL")
+        self._connection.execute(_SCHEMA)
+
+    def keys(self) -> set[str]:
+        """Keys of every stored run."""
+        return {row[0] for row in self._connection.execute("SELECT key FROM runs")}
+
+    def add(self, record: RunRecord) -> bool:
+        """Store a run in its own transaction; False if its key was already stored."""
+        return self.add_together([record]) == 1
+
+    def add_together(self, records: list[RunRecord]) -> int:
+        """Store records in one transaction (e.g. one training's verdicts on each split, so
+        a kill never leaves half of them); return how many were new."""
+        added = 0
+        with self._transaction():
+            for record in records:
+                cursor = self._connection.execute(
+                    "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        record.key,
+                        record.optimizer,
+                        record.feedback,
+                        record.trainer,
+                        record.seed,
+                        record.episodes,
+                        int(record.converged),
+                        json.dumps(record.summary),
+                        record.episode_losses.astype(np.float32).tobytes(),
+                        record.code_fingerprint,
+                        time.time(),
+                    ),
+                )
+                added += cursor.rowcount
+        return added
+
+    def get(self, keys: list[str]) -> list[RunRecord]:
+        """The stored runs among ``keys``, in the order of ``keys`` (missing ones left out)."""
+        wanted = set(keys)
+        rows = {
+            row[0]: row
+            for row in self._connection.execute("SELECT * FROM runs")
+            if row[0] in wanted
+        }
+        return [_record(rows[key]) for key in keys if key in rows]
+
+    def close(self) -> None:
+        """Close the database."""
+        self._connection.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    def _transaction(self) -> _Transaction:
+        return _Transaction(self._connection)
+
+
+class _Transaction:
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on error)."""
+
+    def __init__(self, connection: sqlite3.Connection) -> None:
+        self.connection = connection
+
+    def __enter__(self) -> sqlite3.Connection:
+        self.connection.execute("BEGIN IMMEDIATE")
+        return self.connection
+
+    def __exit__(self, exc_type: type | None, *_: object) -> None:
+        self.connection.execute("ROLLBACK" if exc_type else "COMMIT")
+
+
+def _record(row: tuple) -> RunRecord:
+    key, optimizer, feedback, trainer, seed, episodes, converged, summary, losses, code, at = row
+    return RunRecord(
+        key=key,
+        optimizer=optimizer,
+        feedback=feedback,
+        trainer=trainer,
+        seed=seed,
+        episodes=episodes,
+        converged=bool(converged),
+        summary=json.loads(summary),
+        episode_losses=np.frombuffer(losses, dtype=np.float32).copy(),
+        code_fingerprint=code,
+        finished_at=at,
+    )

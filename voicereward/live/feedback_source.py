@@ -1,0 +1,327 @@
+"""The live trainer page as a feedback source for the VoiceFeedbackWrapper.
+
+:class:`LiveFeedback` lets a person give the feedback of any environment, through the page of
+``voicereward live`` (:mod:`voicereward.live.server`, served unchanged): on each step the
+wrapper asks about, the page shows the step (the images before and after, when there are
+images), the person holds the button and speaks, and the recognised feedback goes back to
+the wrapper, which has been waiting in the RL loop's own thread. As in a live session:
+
+- a wait ends with understood speech (applied), with *skip*, or after ``wait_seconds``
+  (both: no feedback); speech that was not understood is recorded but leaves the step
+  waiting, so the person can say it again;
+- every utterance is saved with an event log line before it is used
+  (:class:`voicereward.live.record.SessionRecord`), so nothing a person said is lost;
+- *pause* on the page stops the wait's clock, and makes the next step wait for *resume*.
+
+The object offers the methods the page's server calls on a session (``snapshot``,
+``image``, ``give_feedback``, ``hold``, ``skip``, ``pause``, ``start``, ``stop``); the agent
+and its training stay the caller's.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from voicereward.live.record import SessionRecord
+from voicereward.live.session import FeedbackResult
+from voicereward.reward.pipeline import Feedback
+from voicereward.rl.wrappers import Step, no_feedback
+from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
+
+Images = Callable[[Step], tuple[np.ndarray | None, np.ndarray | None]]
+"""``step -> (image before, image after)``, uint8 HWC arrays or None."""
+
+KEPT_IMAGES = 64
+"""Images of recent steps the page can still fetch."""
+
+
+def observation_images(step: Step) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The observations themselves when they are RGB images (uint8 HWC), else none."""
+
+    def image(observation: Any) -> np.ndarray | None:
+        array = np.asarray(observation)
+        is_rgb = array.dtype == np.uint8 and array.ndim == 3 and array.shape[-1] == 3
+        return array if is_rgb else None
+
+    return image(step.observation), image(step.next_observation)
+
+
+class LiveFeedback:
+    """A person's spoken feedback, through the live page, on the steps the wrapper asks about.
+
+    :param folder: where utterances and the event log are saved (created if missing)
+    :param listener: ``(samples, sample_rate) -> Feedback``; default the process-wide
+        :func:`voicereward.reward.pipeline.shared_feedback` (loaded on the first utterance)
+    :param wait_seconds: how long a step waits before going on without feedback; 0: until
+        feedback or skip
+    :param hold_seconds: pressing push-to-talk stops the wait's clock for at most this long
+    :param max_utterance_seconds: longer uploads are refused
+    :param images: what the page shows of a step; default :func:`observation_images`
+    :param describe: ``step -> (before, after)`` texts shown beside the images; default the
+        step's place in its episode
+    :param budget: feedbacks the run will ask for, if known (shown on the page)
+    """
+
+    def __init__(
+        self,
+        folder: str,
+        listener: Callable[[np.ndarray, int], Feedback] | None = None,
+        wait_seconds: float = 30.0,
+        hold_seconds: float = 20.0,
+        max_utterance_seconds: float = 10.0,
+        images: Images = observation_images,
+        describe: Callable[[Step], tuple[str, str]] | None = None,
+        budget: int | None = None,
+    ) -> None:
+        self.record = SessionRecord(folder)
+        self._listener = listener
+        self.wait_seconds = wait_seconds
+        self.hold_seconds = hold_seconds
+        self.max_utterance_seconds = max_utterance_seconds
+        self.images = images
+        self.describe = describe or _place_in_episode
+        self.budget = budget
+        self.applied = 0
+        self.feedback_sum = 0.0
+        self._lock = threading.Condition()
+        self._frames: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._waiting: dict[str, Any] | None = None
+        self._result: Feedback | None = None
+        self._resolved = False
+        self._paused = False
+        self._stopping = False
+        self._hold_until = 0.0
+        self._wait_left = math.inf
+        self._last_step: dict[str, Any] | None = None
+        self._last_feedback: dict[str, Any] | None = None
+        self._server: Any = None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def listener(self) -> Callable[[np.ndarray, int], Feedback]:
+        if self._listener is None:
+            from voicereward.reward.pipeline import shared_feedback
+
+            self._listener = shared_feedback()
+        return self._listener
+
+    # -- serving the page -------------------------------------------------------------------
+
+    def serve(self, host: str = "127.0.0.1", port: int = 8000) -> str:
+        """Serve the page in a background thread; returns its address (with the token off
+        loopback, see :mod:`voicereward.live.access`). :meth:`close` stops it."""
+        import uvicorn
+
+        from voicereward.live.access import AccessPolicy
+        from voicereward.live.server import create_app
+
+        access = AccessPolicy.for_host(host)
+        app = create_app(self, access=access)
+        config = uvicorn.Config(app, host=host, port=port, log_level="warning")
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, name="live-page", daemon=True)
+        self._thread.start()
+        return access.url(host, port)
+
+    def close(self) -> None:
+        """Stop the page's server (if serving) and release a waiting step without feedback."""
+        self.stop()
+        if self._server is not None:
+            self._server.should_exit = True
+            if self._thread is not None:
+                self._thread.join(10)
+
+    # -- the wrapper's side -----------------------------------------------------------------
+
+    def __call__(self, step: Step) -> Feedback:
+        """Show the step on the page and wait for the person's feedback (or skip, timeout)."""
+        before, after = self.images(step)
+        before_index = self._keep(2 * step.index, before)
+        after_index = self._keep(2 * step.index + 1, after)
+        state, next_state = self.describe(step)
+        view = {
+            "step": step.index,
+            "episode": step.episode,
+            "t": step.t,
+            "obs": before_index,
+            "next_obs": after_index,
+            "action": _plain(step.action),
+            "action_name": str(_plain(step.action)),
+            "env_reward": step.reward,
+            "state": state,
+            "next_state": next_state,
+            "target_reached": bool(step.info.get("target_reached", False)),
+            "terminated": step.terminated,
+            "truncated": step.truncated,
+        }
+        with self._lock:
+            while self._paused and not self._stopping:  # paused: wait for resume first
+                self._lock.wait()
+            if self._stopping:
+                return no_feedback("the live page was closed")
+            self._waiting, self._result, self._resolved = view, None, False
+            self._wait_left = self.wait_seconds or math.inf
+            self._hold_until = 0.0
+            last = time.monotonic()
+            try:
+                while not self._resolved:
+                    if self._stopping:
+                        return no_feedback("the live page was closed")
+                    now = time.monotonic()
+                    if not self._paused and now >= self._hold_until:
+                        self._wait_left -= now - last
+                    last = now
+                    if self._wait_left <= 0:
+                        self._log({"type": "timeout", "step": step.index})
+                        return no_feedback(f"no feedback within {self.wait_seconds:g} s")
+                    self._lock.wait(timeout=min(self._wait_left, 0.2))
+                return self._result or no_feedback("skipped on the page")
+            finally:
+                self._last_step, self._waiting = view, None
+                self._wait_left = math.inf
+
+    def _keep(self, index: int, image: np.ndarray | None) -> int | None:
+        if image is None:
+            return None
+        with self._lock:
+            self._frames[index] = np.ascontiguousarray(image)
+            while len(self._frames) > KEPT_IMAGES:
+                self._frames.popitem(last=False)
+        return index
+
+    def _log(self, event: dict[str, Any]) -> dict[str, Any]:
+        return self.record.append_event(event)
+
+    # -- the page's side (the session interface of voicereward.live.server) -----------------
+
+    def start(self) -> None:
+        """Nothing to start: the RL loop is the caller's (the server calls this on startup)."""
+
+    def stop(self, timeout: float = 30.0) -> None:
+        """Release a waiting step without feedback; later steps get none either."""
+        with self._lock:
+            self._stopping = True
+            self._lock.notify_all()
+
+    def pause(self, paused: bool = True) -> None:
+        """Pause (or resume): the wait's clock stops, and the next step waits for resume."""
+        with self._lock:
+            self._paused = paused
+            self._lock.notify_all()
+
+    def hold(self, step: int) -> bool:
+        """The person started speaking about ``step``: stop its wait's clock for a while."""
+        with self._lock:
+            if not self._is_waiting(step):
+                return False
+            self._hold_until = time.monotonic() + self.hold_seconds
+            return True
+
+    def skip(self, step: int) -> bool:
+        """Go on without feedback for ``step``; False when it is not the waiting step."""
+        with self._lock:
+            if not self._is_waiting(step):
+                return False
+            self._log({"type": "skip", "step": step})
+            self._result, self._resolved = None, True
+            self._lock.notify_all()
+            return True
+
+    def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
+        """Hear an uploaded utterance about ``step``; apply it if that step is waiting.
+
+        The audio is validated (:class:`AudioError` if not usable), saved, heard by the
+        listener and logged before the waiting step can use it.
+        """
+        self.hold(step)
+        try:
+            samples = load_audio(audio, max_seconds=self.max_utterance_seconds)
+        except AudioError:
+            with self._lock:
+                self._hold_until = 0.0
+            raise
+        audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+        feedback = self.listener(samples, SAMPLE_RATE)
+        with self._lock:
+            waiting = self._is_waiting(step)
+            applied = waiting and feedback.reward is not None
+            if applied:
+                message = f"applied to step {step}"
+            elif not waiting:
+                message = f"step {step} is no longer waiting; the feedback was saved, not applied"
+            else:
+                message = f"not understood ({feedback.reason}); say it again, or skip"
+            event = {"type": "feedback", "step": step, "applied": applied, "audio": audio_name}
+            self._log(event | feedback.to_dict())
+            if applied:
+                self.applied += 1
+                self.feedback_sum += feedback.reward
+                self._result, self._resolved = feedback, True
+                self._lock.notify_all()
+            else:
+                self._hold_until = 0.0  # the person may speak again within the wait
+            result = FeedbackResult(step, applied, feedback, audio_name, message)
+            self._last_feedback = result.to_dict()
+        return result
+
+    def snapshot(self, max_points: int = 300) -> dict[str, Any]:
+        """What the page shows, JSON-ready (the fields of a live session's snapshot)."""
+        with self._lock:
+            waiting = self._waiting
+            status = "paused" if self._paused else "waiting" if waiting else "running"
+            if self._stopping:
+                status = "stopped"
+            last = self._last_step
+            return {
+                "status": status,
+                "error": None,
+                "paused": self._paused,
+                "episode": (waiting or last or {}).get("episode", 0),
+                "episodes": "?",
+                "steps": (waiting or last or {}).get("step", 0),
+                "total_reward": self.feedback_sum,
+                "feedback_sum": self.feedback_sum,
+                "feedback_applied": self.applied,
+                "feedback_budget": "?" if self.budget is None else self.budget,
+                "feedback_remaining": "?" if self.budget is None else self.budget - self.applied,
+                "waiting": waiting,
+                "wait_seconds": self.wait_seconds,
+                "wait_left": None if math.isinf(self._wait_left) else round(self._wait_left, 1),
+                "last_step": last,
+                "last_feedback": self._last_feedback,
+                "accuracy": None,
+                "threshold": None,
+                "loss": [],
+                "accuracy_history": [],
+                "optimizer": "your agent",
+                "seed": "-",
+                "resumed": False,
+                "max_utterance_seconds": self.max_utterance_seconds,
+            }
+
+    def image(self, index: int) -> np.ndarray:
+        """A recent step's image (:class:`IndexError` when unknown or no longer kept)."""
+        with self._lock:
+            if index not in self._frames:
+                raise IndexError(index)
+            return self._frames[index]
+
+    def _is_waiting(self, step: int) -> bool:
+        return self._waiting is not None and self._waiting["step"] == step and not self._resolved
+
+
+def _place_in_episode(step: Step) -> tuple[str, str]:
+    after = "episode over" if step.terminated or step.truncated else f"step {step.t + 1}"
+    return f"episode {step.episode + 1}, step {step.t}", after
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar or array as a JSON-ready value."""
+    return value.tolist() if isinstance(value, np.generic | np.ndarray) else value
