@@ -27,8 +27,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from voicereward.language import student  # noqa: E402
 from voicereward.language.training import head as st  # noqa: E402
+from voicereward.language.training import student  # noqa: E402
 from voicereward.language.training.utterances import generate  # noqa: E402
 from voicereward.text import normalize  # noqa: E402
 

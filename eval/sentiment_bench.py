@@ -50,8 +50,8 @@ import torch  # noqa: E402
 
 from voicereward.language import load_sentiment  # noqa: E402
 from voicereward.language.base import SentenceEncoder, negation_features  # noqa: E402
-from voicereward.language.student import evaluation_lists  # noqa: E402
 from voicereward.language.training import head as st  # noqa: E402
+from voicereward.language.training.student import evaluation_lists  # noqa: E402
 
 ABLATIONS: list[tuple[str, tuple[str, ...], str]] = [
     ("lexicon only", ("lexicon",), "negation"),

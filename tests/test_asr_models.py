@@ -5,6 +5,7 @@ import hashlib
 
 import pytest
 
+from voicereward import resources
 from voicereward.speech.asr import models
 from voicereward.speech.asr.base import ASRError
 
@@ -92,4 +93,4 @@ def test_paths_and_hub_names(tmp_path):
 def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     monkeypatch.delenv("VOICEREWARD_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert models.cache_dir() == tmp_path / "voicereward"
+    assert resources.cache_dir() == tmp_path / "voicereward"

@@ -13,7 +13,8 @@ from voicereward.language import llm as llm_sentiment
 from voicereward.language import llm_prompts, load_sentiment
 from voicereward.language.base import SentimentModelError
 from voicereward.language.llm import LABELS, LanguageModelSentiment
-from voicereward.language.student import development_lists, student_exclusions
+from voicereward.language.training import prompts as prompt_training
+from voicereward.language.training.student import development_lists, student_exclusions
 from voicereward.language.training.utterances import Utterance
 
 
@@ -28,16 +29,16 @@ def _utterances(n_per_stratum: int = 5) -> list[Utterance]:
 
 def test_draw_covers_every_label_and_kind_and_is_seeded():
     utterances = _utterances()
-    drawn = llm_prompts.draw_examples(utterances, 24, seed=0)
+    drawn = prompt_training.draw_examples(utterances, 24, seed=0)
     assert len(drawn) == 24 and len(set(drawn)) == 24
     assert set(Counter(label for _, label in drawn)) == set(LABELS)
     assert {text.split()[0] for text, _ in drawn} == {"praise", "correction", "neutral", "idiom"}
     # twelve strata, 24 draws: round-robin takes exactly two of each
     assert set(Counter(text.rsplit(" ", 1)[0] for text, _ in drawn).values()) == {2}
-    assert llm_prompts.draw_examples(utterances, 24, seed=0) == drawn
-    assert llm_prompts.draw_examples(utterances, 24, seed=1) != drawn
+    assert prompt_training.draw_examples(utterances, 24, seed=0) == drawn
+    assert prompt_training.draw_examples(utterances, 24, seed=1) != drawn
     with pytest.raises(ValueError, match="cannot draw"):
-        llm_prompts.draw_examples(utterances[:3], 4, seed=0)
+        prompt_training.draw_examples(utterances[:3], 4, seed=0)
 
 
 def test_fitted_offsets_remove_a_prompt_label_bias():
@@ -49,7 +50,7 @@ def test_fitted_offsets_remove_a_prompt_label_bias():
     biased = fair * torch.tensor([0.2, 0.2, 6.0])
     noisy = torch.stack([fair, biased]) * (1 + 0.1 * torch.rand(2, 90, 3, generator=generator))
     probabilities = noisy / noisy.sum(2, keepdim=True)
-    offsets = llm_prompts.fit_label_offsets(probabilities, labels)
+    offsets = prompt_training.fit_label_offsets(probabilities, labels)
     assert offsets.shape == (2, 3)
     assert torch.allclose(offsets.sum(1), torch.zeros(2), atol=1e-5)  # centred
     assert offsets[1, 2] < offsets[1, 0] - 1  # the biased prompt's "positive" pulled down
@@ -89,8 +90,8 @@ def test_committed_prompt_file_is_complete_and_holds_no_evaluation_text():
     assert record["model"] == llm_sentiment.DEFAULT_LANGUAGE_MODEL
     assert record["model_sha256"] == llm_sentiment.LANGUAGE_MODELS[record["model"]].sha256
     assert record["instruction"] == llm_sentiment.INSTRUCTION
-    assert len(prompts) == llm_prompts.PROMPT_SETS
-    assert {len(p) for p in prompts} == {llm_prompts.EXAMPLES_PER_PROMPT}
+    assert len(prompts) == prompt_training.PROMPT_SETS
+    assert {len(p) for p in prompts} == {prompt_training.EXAMPLES_PER_PROMPT}
     assert all(set(o) == set(LABELS) for o in offsets)
     excluded = student_exclusions()
     for prompt in prompts:
@@ -98,7 +99,7 @@ def test_committed_prompt_file_is_complete_and_holds_no_evaluation_text():
         # no evaluation or development text, nor one inside an example
         assert not [text for text, _ in prompt if excluded.excludes(text)]
     # the committed design reads no retrieved examples (build's default)
-    assert llm_prompts.retriever_of(record) is None and llm_prompts.RETRIEVED_EXAMPLES == 0
+    assert llm_prompts.retriever_of(record) is None and prompt_training.RETRIEVED_EXAMPLES == 0
     # the development lists of its build (a list added later is not in it)
     assert {"dev", "dev2", "dev3", "dev4", "dev5"} <= set(record["development_accuracy"])
     assert set(record["development_accuracy"]) <= set(development_lists())
@@ -115,7 +116,9 @@ def test_build_writes_a_file_the_backend_reads(tiny_lm_dir, tmp_path, monkeypatc
 
     monkeypatch.setattr(llm_sentiment, "LanguageModelSentiment", tiny_backend)
     out = tmp_path / "prompts.json"
-    record = llm_prompts.build(out=out, examples_per_prompt=6, sets=2, fit_texts=12, retrieved=2)
+    record = prompt_training.build(
+        out=out, examples_per_prompt=6, sets=2, fit_texts=12, retrieved=2
+    )
     assert json.loads(out.read_text()) == record
     prompts, offsets, _ = llm_prompts.read(out)
     assert len(prompts) == 2 and all(len(p) == 6 for p in prompts)

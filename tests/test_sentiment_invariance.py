@@ -12,7 +12,7 @@ import re
 import pytest
 
 from voicereward.language import load_sentiment
-from voicereward.language.student import evaluation_lists
+from voicereward.language.training.student import evaluation_lists
 
 # Written forms -> spoken-contraction swaps, both directions ("that is" <-> "that's").
 _CONTRACT = {"that is": "that's", "it is": "it's", "do not": "don't", "you are": "you're"}

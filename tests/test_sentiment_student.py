@@ -7,10 +7,11 @@ import json
 import pytest
 
 from voicereward.files import file_sha256
-from voicereward.language import load_sentiment, student
+from voicereward.language import load_sentiment
 from voicereward.language.base import STUDENT_PATH, SentimentModelError
+from voicereward.language.student import StudentModel
 from voicereward.language.training import head as sentiment_train
-from voicereward.language.training import utterances
+from voicereward.language.training import student, utterances
 from voicereward.text import normalize
 
 
@@ -135,11 +136,11 @@ def test_wrong_weights_file_is_a_clear_error(tmp_path):
     from safetensors.torch import save_file
 
     with pytest.raises(SentimentModelError, match="not found"):
-        student.StudentModel(weights_path=tmp_path / "none.safetensors")
+        StudentModel(weights_path=tmp_path / "none.safetensors")
     bogus = tmp_path / "bogus.safetensors"
     save_file({"weight": torch.zeros(3, 4)}, str(bogus))
     with pytest.raises(SentimentModelError, match="not a student model"):
-        student.StudentModel(weights_path=bogus)
+        StudentModel(weights_path=bogus)
 
 
 def test_teacher_labels_are_written_resumably(tmp_path):
@@ -185,7 +186,7 @@ def test_training_is_deterministic_and_writes_weights_and_metadata(tmp_path):
     assert out.read_bytes() == first
     assert json.loads(out.with_suffix(".json").read_text()) == meta
     assert set(meta["accuracy"]) >= {"dataset", "heldout", "task_feedback"}
-    model = student.StudentModel(weights_path=out)
+    model = StudentModel(weights_path=out)
     assert -1.0 <= model.score("good job") <= 1.0
 
 
@@ -198,7 +199,7 @@ def test_a_shallower_student_keeps_only_the_layers_it_was_trained_on(tmp_path, m
     from safetensors.torch import load_file
 
     assert {k.split(".")[1] for k in load_file(str(out)) if k.startswith("layer.")} == {"1"}
-    model = student.StudentModel(weights_path=out)
+    model = StudentModel(weights_path=out)
     assert len(model.encoder.model.encoder.layer) == 2 == len(model.encoder._lean.layers)
     assert -1.0 <= model.score("good job") <= 1.0
 

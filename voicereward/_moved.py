@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
+import importlib.util
 import sys
 
 MOVED = {
@@ -78,14 +79,25 @@ class _MovedFinder(importlib.abc.MetaPathFinder):
 
     def find_spec(self, fullname: str, path=None, target=None):
         prefix, _, old = fullname.partition(".")
-        if prefix != "voicereward" or old not in MOVED:
+        if prefix != "voicereward":
             return None
-        target = f"voicereward.{MOVED[old]}"
-        is_package = old == "asr" or MOVED[old] == "language"
-        return importlib.machinery.ModuleSpec(fullname, _AliasLoader(target), is_package=is_package)
+        # an old module, or a module inside an old package ("asr.base" under "asr")
+        head = old
+        while head and head not in MOVED:
+            head = head.rpartition(".")[0]
+        if not head:
+            return None
+        new = f"voicereward.{MOVED[head]}{old[len(head) :]}"
+        spec = importlib.util.find_spec(new)
+        if spec is None:
+            return None
+        package = spec.submodule_search_locations is not None
+        return importlib.machinery.ModuleSpec(fullname, _AliasLoader(new), is_package=package)
 
 
 def install() -> None:
     """Add the finder once (``voicereward/__init__.py`` calls this)."""
+    # First in line: the path finder would otherwise load a second copy of a module inside
+    # an aliased package (voicereward.asr.base from voicereward.speech.asr's folder).
     if not any(isinstance(finder, _MovedFinder) for finder in sys.meta_path):
-        sys.meta_path.append(_MovedFinder())
+        sys.meta_path.insert(0, _MovedFinder())

@@ -11,10 +11,13 @@ relative to a checkout):
   a wheel or sdist copies the files into the package (``pyproject.toml``'s package data).
 - :data:`DATA_DIR`: trained artefacts (the sentiment head).
 - :data:`STATIC_DIR`: the live trainer page (HTML, JavaScript, CSS).
+
+And the one writable place, :func:`cache_dir` (assembled models, transcripts, clip values).
 """
 
 from __future__ import annotations
 
+import os
 from importlib.resources import files
 from pathlib import Path
 
@@ -44,3 +47,13 @@ STATIC_DIR = package_path("live", "static")
 def corpus_file(name: str) -> Path:
     """A corpus file by name, e.g. ``corpus_file("feedback_phrases.csv")``."""
     return CORPORA_DIR / name
+
+
+def cache_dir() -> Path:
+    """The writable folder for caches (assembled models, transcripts, clip values):
+    ``$VOICEREWARD_CACHE``, else ``$XDG_CACHE_HOME/voicereward``, else
+    ``~/.cache/voicereward``."""
+    if os.environ.get("VOICEREWARD_CACHE"):
+        return Path(os.environ["VOICEREWARD_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "voicereward"

@@ -14,7 +14,8 @@ import sys
 import click
 
 from voicereward.errors import UserError
-from voicereward.language import llm_prompts  # light: the prompt file's defaults, no model
+from voicereward.language import llm_prompts  # light: the prompt file, no model
+from voicereward.language.training import prompts as llm_prompt_training  # light: defaults
 
 
 def friendly_errors(func):
@@ -445,8 +446,8 @@ def sentiment_train_command(
             f"{meta['accuracy']['dataset']:.3f}, held-out {meta['accuracy']['heldout']:.3f}"
         )
         return
-    from voicereward.language import student as sentiment_student
     from voicereward.language.base import STUDENT_PATH
+    from voicereward.language.training import student as sentiment_student
 
     if label_with_teacher:
         examples, _ = sentiment_student.training_examples(seed)
@@ -477,21 +478,21 @@ def sentiment_train_command(
 @click.option(
     "--seed",
     type=SEED,
-    default=llm_prompts.PROMPT_SEED,
+    default=llm_prompt_training.PROMPT_SEED,
     show_default=True,
     help="Seed of the first prompt's draw (the next prompts' and the fit sample's follow it).",
 )
 @click.option(
     "--sets",
     type=click.IntRange(1, 8),
-    default=llm_prompts.PROMPT_SETS,
+    default=llm_prompt_training.PROMPT_SETS,
     show_default=True,
     help="Prompts, averaged.",
 )
 @click.option(
     "--retrieved",
     type=click.IntRange(0, 16),
-    default=llm_prompts.RETRIEVED_EXAMPLES,
+    default=llm_prompt_training.RETRIEVED_EXAMPLES,
     show_default=True,
     help="Generated examples nearest each text to read with it (0: none, as in the committed "
     "file). Read such a file with load_sentiment('llm', prompt_file=FILE).",
@@ -500,7 +501,7 @@ def sentiment_train_command(
 def sentiment_llm_prompts_command(out: str | None, seed: int, sets: int, retrieved: int) -> None:
     """Rebuild the llm backend's many-shot prompts and label offsets (Gemma 3 270M; needs the
     llm extra; minutes on 2 cores). The defaults rebuild the committed file."""
-    record = llm_prompts.build(
+    record = llm_prompt_training.build(
         out=out or llm_prompts.PROMPT_FILE,
         sets=sets,
         retrieved=retrieved,
@@ -1230,7 +1231,7 @@ def experiment_command(
 
     from tqdm import tqdm
 
-    from voicereward.experiments import grid as experiments
+    from voicereward import experiments
     from voicereward.experiments.report import settings_json, summarise, write_report
     from voicereward.experiments.store import ResultStore
 
@@ -1384,7 +1385,7 @@ def experiment_sweep_command(
 
     from tqdm import tqdm
 
-    from voicereward.experiments import grid as experiments
+    from voicereward import experiments
     from voicereward.experiments import sweep as experiment_sweep
     from voicereward.experiments.store import ResultStore
 
@@ -1494,8 +1495,8 @@ def experiment_feedback_errors_command(
     import time
     from pathlib import Path
 
+    from voicereward import experiments
     from voicereward.experiments import feedback_errors as errors
-    from voicereward.experiments import grid as experiments
     from voicereward.experiments.store import ResultStore
 
     base = experiments.base_config(nuisance, None, train_images, test_images, threshold)

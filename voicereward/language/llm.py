@@ -144,7 +144,7 @@ def verify_file(path: Path, size: int, sha256: str) -> None:
 
 def shipped_gguf(name: str = DEFAULT_LANGUAGE_MODEL) -> Path:
     """The verified GGUF file of a shipped model, assembled into the cache folder if split."""
-    from voicereward.speech.asr.models import cache_dir
+    from voicereward.resources import cache_dir
 
     if name not in LANGUAGE_MODELS:
         raise SentimentModelError(
@@ -195,7 +195,7 @@ def load_causal_lm(gguf: Path, sha256: str) -> tuple[Any, Any]:
     import torch
     from transformers import AutoModelForCausalLM, AutoTokenizer
 
-    from voicereward.speech.asr.models import cache_dir
+    from voicereward.resources import cache_dir
 
     # in the cache folder, never beside a file that lies in site-packages
     cached = cache_dir() / "llm" / f"{gguf.stem}-{sha256[:12]}"

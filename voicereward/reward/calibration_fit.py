@@ -325,9 +325,9 @@ def fit(
     :param progress: called with a line of text now and then.
     :return: the calibrator's metadata.
     """
+    from voicereward.resources import cache_dir
     from voicereward.reward.pipeline import VoiceFeedback
     from voicereward.speech.asr import load_engine
-    from voicereward.speech.asr.models import cache_dir
 
     say = progress or (lambda _line: None)
     started = time.perf_counter()
