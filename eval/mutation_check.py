@@ -118,7 +118,7 @@ MUTATIONS = (
     ),
     Mutation(
         "convergence needs more than the threshold (>= becomes >)",
-        "voicereward/rl/dqn.py",
+        "voicereward/rl/evaluation.py",
         "return all(value >= threshold for value in accuracy.values())",
         "return all(value > threshold for value in accuracy.values())",
         ("tests/test_dqn.py",),
@@ -147,7 +147,7 @@ MUTATIONS = (
     ),
     Mutation(
         "`experiment` prints the interval bounds swapped",
-        "voicereward/cli/main.py",
+        "voicereward/cli/experiment.py",
         "        low, high = cell.ci95\n        paper =",
         "        high, low = cell.ci95\n        paper =",
         REPORT_TESTS,

@@ -8,7 +8,8 @@ from voicereward.experiments.feedback_errors import (
     summarise_conditions,
     write_feedback_errors_report,
 )
-from voicereward.experiments.grid import base_config, build_feedback_source
+from voicereward.experiments.grid import base_config
+from voicereward.experiments.sources import build_feedback_source
 from voicereward.experiments.store import ResultStore
 
 TINY = base_config(None, None, 3, 2)

@@ -16,14 +16,13 @@ from click.testing import CliRunner
 
 from voicereward.cli import main
 from voicereward.errors import UserError
-from voicereward.experiments import grid as experiments
+from voicereward.experiments import backends
+from voicereward.experiments import run as experiment_run
 from voicereward.experiments.grid import (
     EVAL_SPLITS,
     base_config,
-    build_feedback_source,
     grid_keys,
     plan_grid,
-    run_experiment,
     run_key,
     split_batches,
 )
@@ -37,6 +36,8 @@ from voicereward.experiments.report import (
     wilson_interval,
     write_report,
 )
+from voicereward.experiments.run import run_experiment
+from voicereward.experiments.sources import build_feedback_source
 from voicereward.experiments.store import ResultStore, RunRecord
 from voicereward.rl.dqn import DQNConfig, train
 from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
@@ -123,14 +124,14 @@ def test_by_default_each_optimizer_trains_as_one_ensemble_on_two_threads_per_pro
     # What the default layout hands out, without training: processes and threads per core,
     # and the paper's 90 runs of one optimizer in one ensemble.
     seen = {}
-    monkeypatch.setattr(experiments.os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(experiment_run.os, "cpu_count", lambda: cores)
     monkeypatch.setattr(
-        experiments,
-        "_run_local",
+        backends,
+        "run_local",
         lambda jobs, workers, *_: seen.update(jobs=jobs, processes=workers),
     )
     monkeypatch.setattr(
-        experiments, "_run_in_process", lambda jobs, *_: seen.update(jobs=jobs, processes=1)
+        backends, "run_in_process", lambda jobs, *_: seen.update(jobs=jobs, processes=1)
     )
     specs = plan_grid(30, 10, ["sgd"], ["none", "consec", "prdc"])
     with ResultStore(tmp_path / "runs.sqlite") as store:
@@ -181,7 +182,7 @@ import sys
 from voicereward.rl.dqn import DQNConfig
 from voicereward.rl.env import ImageConfig, TableTaskConfig
 from voicereward.experiments.store import ResultStore
-from voicereward.experiments.grid import build_feedback_source, plan_grid, run_experiment
+from voicereward.experiments import build_feedback_source, plan_grid, run_experiment
 
 if __name__ == "__main__":  # the local backend spawns its workers
     images = ImageConfig(train_per_class=6, test_per_class=4)
@@ -421,7 +422,7 @@ def test_the_threshold_and_speech_conditions_are_part_of_the_key():
 
 
 def test_the_calibrated_gate_is_keyed_by_the_calibrator_file(tmp_path, monkeypatch):
-    from voicereward.experiments.grid import _pipeline_config
+    from voicereward.experiments.sources import _pipeline_config
     from voicereward.reward import calibration
 
     ungated = _pipeline_config("voice", snr_db=10.0)

@@ -15,7 +15,6 @@ clean-voice and baseline runs of a paper-matched grid in the same store are reus
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,15 +22,18 @@ from typing import Any
 
 import numpy as np
 
-from voicereward.experiments.grid import (
-    ClipsNotCached,
-    FeedbackSource,
-    build_feedback_source,
-    grid_keys,
-    plan_grid,
-    run_experiment,
+from voicereward.experiments.clips import ClipsNotCached
+from voicereward.experiments.grid import grid_keys, plan_grid
+from voicereward.experiments.report import (
+    consec_vs_baseline,
+    runs_line,
+    wilson_interval,
+    write_json,
+    write_markdown,
+    write_run_files,
 )
-from voicereward.experiments.report import consec_vs_baseline, wilson_interval
+from voicereward.experiments.run import run_experiment
+from voicereward.experiments.sources import FeedbackSource, build_feedback_source
 from voicereward.experiments.store import ResultStore, RunRecord
 from voicereward.rl.dqn import DQNConfig
 
@@ -231,14 +233,19 @@ def write_feedback_errors_report(
     """Write ``report.md``, ``conditions.json``, ``conditions.png`` (:func:`plot_conditions`)
     and one JSON per run; return the report."""
     out_dir = Path(out_dir)
-    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-    for index, (name, runs) in enumerate(records.items()):
-        for record in runs:
-            file = f"{index}-{record.optimizer}-{record.feedback}-seed{record.seed}.json"
-            payload = record.to_json() | {"condition": name}
-            (out_dir / "runs" / file).write_text(json.dumps(payload, indent=1) + "\n")
+    write_run_files(
+        out_dir,
+        (
+            (
+                f"{index}-{r.optimizer}-{r.feedback}-seed{r.seed}.json",
+                r.to_json() | {"condition": name},
+            )
+            for index, (name, runs) in enumerate(records.items())
+            for r in runs
+        ),
+    )
     rows = summarise_conditions(records)
-    (out_dir / "conditions.json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_json(out_dir / "conditions.json", rows)
     plot_conditions(rows, out_dir / "conditions.png")
     table = [
         "| Trainer | optimizer | converged (95% CI) | p vs baseline (one-sided, higher) | "
@@ -266,8 +273,7 @@ def write_feedback_errors_report(
         "gated).",
         "",
         *[f"- {k}: {v}" for k, v in context.items()],
-        f"- runs in this report: {sum(len(r) for r in records.values())}"
-        + (f" (**{missing} missing**)" if missing else ""),
+        runs_line(sum(len(r) for r in records.values()), missing),
         *(
             [f"- **not run yet**: {', '.join(name for name, r in records.items() if not r)}"]
             if any(not r for r in records.values())
@@ -282,6 +288,4 @@ def write_feedback_errors_report(
         "figure (convergence against wrong-sign feedbacks per run): `conditions.png`.",
         "",
     ]
-    path = out_dir / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return write_markdown(out_dir, lines)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -290,6 +290,38 @@ def _draw(axes, episodes, mean, low, high, colour, label) -> None:
 # --- the report ------------------------------------------------------------------------------
 
 
+# What every report folder holds (this report's, the sweep's, the feedback-error study's):
+# one JSON per run under runs/, JSON tables, and report.md with a count of its runs.
+
+
+def write_json(path: Path, payload: Any) -> None:
+    """``payload`` as indented JSON with a final newline (a file of a report folder)."""
+    path.write_text(json.dumps(payload, indent=1) + "\n")
+
+
+def write_run_files(out_dir: Path, runs: Iterable[tuple[str, dict[str, Any]]]) -> None:
+    """One JSON file per run in ``out_dir/runs/`` (created with ``out_dir`` if missing).
+
+    :param runs: (file name, the run's JSON) pairs
+    """
+    folder = out_dir / "runs"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, payload in runs:
+        write_json(folder / name, payload)
+
+
+def runs_line(runs: int, missing: int, what: str = "runs") -> str:
+    """A report header's line with the runs it holds, and how many are missing (partial)."""
+    return f"- {what} in this report: {runs}" + (f" (**{missing} missing**)" if missing else "")
+
+
+def write_markdown(out_dir: Path, lines: Sequence[str]) -> Path:
+    """Write ``out_dir/report.md`` from its lines; return its path."""
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
 def _percent(value: float | None) -> str:
     return "-" if value is None else f"{100 * value:.0f}%"
 
@@ -339,14 +371,14 @@ def write_report(
     :param missing: runs of the grid not in the store (a partial report says so)
     """
     out_dir = Path(out_dir)
-    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-    for record in records:
-        name = f"{record.optimizer}-{record.feedback}-seed{record.seed}.json"
-        (out_dir / "runs" / name).write_text(json.dumps(record.to_json(), indent=1) + "\n")
+    write_run_files(
+        out_dir,
+        ((f"{r.optimizer}-{r.feedback}-seed{r.seed}.json", r.to_json()) for r in records),
+    )
     summaries = summarise(records)
     comparisons = compare_consec(summaries)
     sensitivity = converged_at_thresholds(records)
-    (out_dir / "settings.json").write_text(json.dumps(settings_json(summaries), indent=1) + "\n")
+    write_json(out_dir / "settings.json", settings_json(summaries))
     figures = plot_losses(records, out_dir) if records else []
     code = sorted({r.code_fingerprint[:12] for r in records})
 
@@ -359,7 +391,7 @@ def write_report(
         + " images of every one of the 5 states.",
         "",
         *[f"- {k}: {v}" for k, v in context.items() if k not in ("threshold", "eval_split")],
-        f"- runs in this report: {len(records)}" + (f" (**{missing} missing**)" if missing else ""),
+        runs_line(len(records), missing),
         f"- training code fingerprint(s): {', '.join(code) or '-'}",
         "",
         "## Table 4: baseline, Consec-VF and Prdc-VF (SGD, Adam)",
@@ -430,9 +462,7 @@ def write_report(
         "Per-run summaries: `runs/`. Headline numbers: `settings.json`.",
         "",
     ]
-    path = out_dir / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return write_markdown(out_dir, lines)
 
 
 def settings_json(summaries: Sequence[SettingSummary]) -> dict[str, Any]:

@@ -19,26 +19,24 @@ run is stored under its key (nuisance and split included), so an interrupted swe
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from voicereward.errors import UserError
-from voicereward.experiments.grid import (
-    EVAL_SPLITS,
-    RunSpec,
-    build_feedback_source,
-    grid_keys,
-    plan_grid,
-    run_experiment,
-)
+from voicereward.experiments.grid import EVAL_SPLITS, RunSpec, grid_keys, plan_grid
 from voicereward.experiments.report import (
     PAPER_OPTIMIZERS,
     PAPER_PERCENT,
+    runs_line,
     wilson_interval,
+    write_json,
+    write_markdown,
+    write_run_files,
 )
+from voicereward.experiments.run import run_experiment
+from voicereward.experiments.sources import build_feedback_source
 from voicereward.experiments.store import ResultStore, RunRecord
 from voicereward.rl.dqn import DQNConfig
 
@@ -261,20 +259,21 @@ def write_sweep_report(
     :param missing: runs of the sweep not in the store yet (a partial report says so)
     """
     out_dir = Path(out_dir)
-    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-    for record in records_by_split.get("test", []):  # one file per training: both splits in it
-        name = f"nuisance{nuisance_of(record):g}-{record.optimizer}-seed{record.seed}.json"
-        (out_dir / "runs" / name).write_text(json.dumps(record.to_json(), indent=1) + "\n")
+    trained = records_by_split.get("test", [])  # one file per training: both splits in it
+    write_run_files(
+        out_dir,
+        (
+            (f"nuisance{nuisance_of(r):g}-{r.optimizer}-seed{r.seed}.json", r.to_json())
+            for r in trained
+        ),
+    )
     cells = sweep_table(records_by_split)
     ranked = conditions(cells)
     best = paper_matched(cells)
     figure = plot_sweep(cells, out_dir / "sweep.png") if cells else None
-    (out_dir / "sweep.json").write_text(
-        json.dumps(
-            {"cells": [c.to_json() for c in cells], "conditions": ranked, "paper_matched": best},
-            indent=1,
-        )
-        + "\n"
+    write_json(
+        out_dir / "sweep.json",
+        {"cells": [c.to_json() for c in cells], "conditions": ranked, "paper_matched": best},
     )
     optimizers = list(dict.fromkeys(c.optimizer for c in cells))
     lookup = {(c.nuisance, c.eval_split, c.optimizer): c for c in cells}
@@ -311,8 +310,7 @@ def write_sweep_report(
         "trained network, on the images it trained on.",
         "",
         *[f"- {k}: {v}" for k, v in context.items() if k != "threshold"],
-        f"- trained runs in this report: {len(records_by_split.get('test', []))}"
-        + (f" (**{missing} missing**)" if missing else ""),
+        runs_line(len(trained), missing, "trained runs"),
         "",
         "## Convergence rate per optimizer",
         "",
@@ -332,6 +330,4 @@ def write_sweep_report(
         "All cells and the ranking: `sweep.json`.",
         "",
     ]
-    path = out_dir / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return write_markdown(out_dir, lines)

@@ -13,6 +13,8 @@ the wrapper, which has been waiting in the RL loop's own thread. As in a live se
   (:class:`voicereward.live.record.SessionRecord`), so nothing a person said is lost;
 - *pause* on the page stops the wait's clock, and makes the next step wait for *resume*.
 
+The waiting is a live session's own (:class:`voicereward.live.waiting.StepWait`).
+
 The object offers the methods the page's server calls on a session (``snapshot``,
 ``image``, ``give_feedback``, ``hold``, ``skip``, ``pause``, ``start``, ``stop``); the agent
 and its training stay the caller's.
@@ -20,9 +22,7 @@ and its training stay the caller's.
 
 from __future__ import annotations
 
-import math
 import threading
-import time
 from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from voicereward.live.record import SessionRecord
-from voicereward.live.session import FeedbackResult
+from voicereward.live.waiting import FeedbackResult, PageControls, StepWait
 from voicereward.reward.pipeline import Feedback
 from voicereward.rl.wrappers import Step, no_feedback
 from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
@@ -53,7 +53,7 @@ def observation_images(step: Step) -> tuple[np.ndarray | None, np.ndarray | None
     return image(step.observation), image(step.next_observation)
 
 
-class LiveFeedback:
+class LiveFeedback(PageControls):
     """A person's spoken feedback, through the live page, on the steps the wrapper asks about.
 
     :param folder: where utterances and the event log are saved (created if missing)
@@ -90,15 +90,10 @@ class LiveFeedback:
         self.budget = budget
         self.applied = 0
         self.feedback_sum = 0.0
-        self._lock = threading.Condition()
+        # the waiting step (the page's view of it), pause, hold, skip and timeout
+        self._wait = StepWait(self._log, wait_seconds, hold_seconds)
+        self._lock = self._wait.lock
         self._frames: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._waiting: dict[str, Any] | None = None
-        self._result: Feedback | None = None
-        self._resolved = False
-        self._paused = False
-        self._stopping = False
-        self._hold_until = 0.0
-        self._wait_left = math.inf
         self._last_step: dict[str, Any] | None = None
         self._last_feedback: dict[str, Any] | None = None
         self._server: Any = None
@@ -162,30 +157,20 @@ class LiveFeedback:
             "truncated": step.truncated,
         }
         with self._lock:
-            while self._paused and not self._stopping:  # paused: wait for resume first
-                self._lock.wait()
-            if self._stopping:
+            self._wait.until_resumed()  # paused: wait for resume first
+            if self._wait.stopping:
                 return no_feedback("the live page was closed")
-            self._waiting, self._result, self._resolved = view, None, False
-            self._wait_left = self.wait_seconds or math.inf
-            self._hold_until = 0.0
-            last = time.monotonic()
             try:
-                while not self._resolved:
-                    if self._stopping:
-                        return no_feedback("the live page was closed")
-                    now = time.monotonic()
-                    if not self._paused and now >= self._hold_until:
-                        self._wait_left -= now - last
-                    last = now
-                    if self._wait_left <= 0:
-                        self._log({"type": "timeout", "step": step.index})
-                        return no_feedback(f"no feedback within {self.wait_seconds:g} s")
-                    self._lock.wait(timeout=min(self._wait_left, 0.2))
-                return self._result or no_feedback("skipped on the page")
+                outcome = self._wait.wait(step.index, view)
             finally:
-                self._last_step, self._waiting = view, None
-                self._wait_left = math.inf
+                self._last_step = view
+        if outcome is None:
+            return no_feedback("the live page was closed")
+        if isinstance(outcome, Feedback):  # understood speech (give_feedback resolved it)
+            return outcome
+        if outcome["type"] == "timeout":
+            return no_feedback(f"no feedback within {self.wait_seconds:g} s")
+        return no_feedback("skipped on the page")
 
     def _keep(self, index: int, image: np.ndarray | None) -> int | None:
         if image is None:
@@ -206,33 +191,7 @@ class LiveFeedback:
 
     def stop(self, timeout: float = 30.0) -> None:
         """Release a waiting step without feedback; later steps get none either."""
-        with self._lock:
-            self._stopping = True
-            self._lock.notify_all()
-
-    def pause(self, paused: bool = True) -> None:
-        """Pause (or resume): the wait's clock stops, and the next step waits for resume."""
-        with self._lock:
-            self._paused = paused
-            self._lock.notify_all()
-
-    def hold(self, step: int) -> bool:
-        """The person started speaking about ``step``: stop its wait's clock for a while."""
-        with self._lock:
-            if not self._is_waiting(step):
-                return False
-            self._hold_until = time.monotonic() + self.hold_seconds
-            return True
-
-    def skip(self, step: int) -> bool:
-        """Go on without feedback for ``step``; False when it is not the waiting step."""
-        with self._lock:
-            if not self._is_waiting(step):
-                return False
-            self._log({"type": "skip", "step": step})
-            self._result, self._resolved = None, True
-            self._lock.notify_all()
-            return True
+        self._wait.stop()
 
     def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
         """Hear an uploaded utterance about ``step``; apply it if that step is waiting.
@@ -244,29 +203,20 @@ class LiveFeedback:
         try:
             samples = load_audio(audio, max_seconds=self.max_utterance_seconds)
         except AudioError:
-            with self._lock:
-                self._hold_until = 0.0
+            self._wait.release_hold()
             raise
         audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
         feedback = self.listener(samples, SAMPLE_RATE)
         with self._lock:
-            waiting = self._is_waiting(step)
-            applied = waiting and feedback.reward is not None
-            if applied:
-                message = f"applied to step {step}"
-            elif not waiting:
-                message = f"step {step} is no longer waiting; the feedback was saved, not applied"
-            else:
-                message = f"not understood ({feedback.reason}); say it again, or skip"
+            _, applied, message = self._wait.judge(step, feedback)
             event = {"type": "feedback", "step": step, "applied": applied, "audio": audio_name}
             self._log(event | feedback.to_dict())
             if applied:
                 self.applied += 1
                 self.feedback_sum += feedback.reward
-                self._result, self._resolved = feedback, True
-                self._lock.notify_all()
+                self._wait.resolve(feedback)
             else:
-                self._hold_until = 0.0  # the person may speak again within the wait
+                self._wait.release_hold()  # the person may speak again within the wait
             result = FeedbackResult(step, applied, feedback, audio_name, message)
             self._last_feedback = result.to_dict()
         return result
@@ -274,15 +224,15 @@ class LiveFeedback:
     def snapshot(self, max_points: int = 300) -> dict[str, Any]:
         """What the page shows, JSON-ready (the fields of a live session's snapshot)."""
         with self._lock:
-            waiting = self._waiting
-            status = "paused" if self._paused else "waiting" if waiting else "running"
-            if self._stopping:
+            waiting = self._wait.item
+            status = "paused" if self._wait.paused else "waiting" if waiting else "running"
+            if self._wait.stopping:
                 status = "stopped"
             last = self._last_step
             return {
                 "status": status,
                 "error": None,
-                "paused": self._paused,
+                "paused": self._wait.paused,
                 "episode": (waiting or last or {}).get("episode", 0),
                 "episodes": "?",
                 "steps": (waiting or last or {}).get("step", 0),
@@ -293,7 +243,7 @@ class LiveFeedback:
                 "feedback_remaining": "?" if self.budget is None else self.budget - self.applied,
                 "waiting": waiting,
                 "wait_seconds": self.wait_seconds,
-                "wait_left": None if math.isinf(self._wait_left) else round(self._wait_left, 1),
+                "wait_left": self._wait.seconds_left(),
                 "last_step": last,
                 "last_feedback": self._last_feedback,
                 "accuracy": None,
@@ -312,9 +262,6 @@ class LiveFeedback:
             if index not in self._frames:
                 raise IndexError(index)
             return self._frames[index]
-
-    def _is_waiting(self, step: int) -> bool:
-        return self._waiting is not None and self._waiting["step"] == step and not self._resolved
 
 
 def _place_in_episode(step: Step) -> tuple[str, str]:

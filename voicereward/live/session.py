@@ -2,17 +2,19 @@
 person's spoken feedback.
 
 The loop is Algorithm 1 as :func:`voicereward.rl.dqn.train` runs it (same network, optimizer,
-seeds, epsilon-greedy, TD target, MSE loss, one gradient step per transition, target sync
-every ``target_sync_steps`` steps), with the Consec-VF schedule of section 4.2 made live:
+seeds, epsilon-greedy, TD target and MSE loss of :mod:`voicereward.rl.td`, one gradient step
+per transition, target sync every ``target_sync_steps`` steps, grading of
+:mod:`voicereward.rl.evaluation`), with the Consec-VF schedule of section 4.2 made live:
 
 - while fewer than ``voice_feedbacks`` (the *feedback budget*, 100) feedbacks have been
   applied, the first step of every episode *waits*: the person sees the table before and
   after the robot's action and speaks; the feedback value ``f_t`` is added to the
   environment's reward before the gradient step (``r_t <- r_t + f_t``);
-- a wait ends with an understood feedback (it is applied and counts against the budget),
-  with *skip*, or after ``wait_seconds`` (both go on with the environment's reward alone,
-  as the paper does for feedback that was not understood). Speech that was not understood
-  is recorded but leaves the step waiting, so the person can say it again;
+- a wait (:class:`voicereward.live.waiting.StepWait`) ends with an understood feedback (it
+  is applied and counts against the budget), with *skip*, or after ``wait_seconds`` (both go
+  on with the environment's reward alone, as the paper does for feedback that was not
+  understood). Speech that was not understood is recorded but leaves the step waiting, so
+  the person can say it again;
 - once the budget is spent, training runs on at full speed to ``episodes`` episodes.
 
 If every wait gets the feedback :class:`voicereward.rl.feedback.OracleTrainer` would give, the
@@ -31,7 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -41,18 +42,16 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from voicereward.errors import UserError
 from voicereward.live.record import SessionRecord
+from voicereward.live.waiting import FeedbackResult, PageControls, StepWait
 from voicereward.reward.pipeline import Feedback
 from voicereward.rl.dqn import (
     DQNConfig,
     NetworkConfig,
     QNetwork,
-    is_converged,
     make_optimizer,
-    per_state_accuracy,
     save_checkpoint,
     sync_target,
 )
@@ -64,7 +63,9 @@ from voicereward.rl.env import (
     TableTaskConfig,
     load_images,
 )
+from voicereward.rl.evaluation import is_converged, state_accuracy
 from voicereward.rl.images import STATES
+from voicereward.rl.td import transition_loss
 from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
 
 log = logging.getLogger(__name__)
@@ -203,27 +204,7 @@ class NotAccepted(UserError):
     """An upload the session does not take: its step is not waiting, or a cap is reached."""
 
 
-@dataclass(frozen=True)
-class FeedbackResult:
-    """What became of one uploaded utterance."""
-
-    step: int
-    applied: bool
-    feedback: Feedback
-    audio: str
-    message: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "step": self.step,
-            "applied": self.applied,
-            "audio": self.audio,
-            "message": self.message,
-            **self.feedback.to_dict(),
-        }
-
-
-class LiveSession:
+class LiveSession(PageControls):
     """A DQN that learns from a person's voice, one transition at a time, in its own thread.
 
     :param folder: the session folder (created, or resumed when it holds a session)
@@ -264,15 +245,16 @@ class LiveSession:
         self.counters = Counters()
         self.resumed = self._load_checkpoint()
 
-        self._lock = threading.Condition()
-        self._paused = self.options.start_paused
-        self._stopping = False
-        self._status = "paused" if self._paused else "starting"
+        # pause, hold, skip and timeout of the waiting step; its lock guards all of the state
+        self._wait = StepWait(
+            self.record.append_event,
+            self.options.wait_seconds,
+            self.options.hold_seconds,
+            paused=self.options.start_paused,
+        )
+        self._lock = self._wait.lock
+        self._status = "paused" if self.options.start_paused else "starting"
         self._error: str | None = None
-        self._waiting: Transition | None = None
-        self._resolution: dict[str, Any] | None = None
-        self._wait_left = math.inf
-        self._hold_until = 0.0
         self._heard_for_step = 0  # utterances stored for the waiting step
         self._last_feedback: dict[str, Any] | None = None
         self._thread: threading.Thread | None = None
@@ -288,33 +270,9 @@ class LiveSession:
 
     def stop(self, timeout: float = 30.0) -> None:
         """Stop at the next step boundary (a waiting step stays waiting) and save the state."""
-        with self._lock:
-            self._stopping = True
-            self._lock.notify_all()
+        self._wait.stop()
         if self._thread is not None:
             self._thread.join(timeout)
-
-    def pause(self, paused: bool = True) -> None:
-        """Pause (or resume) training; a waiting step's clock stops while paused."""
-        with self._lock:
-            self._paused = paused
-            self._lock.notify_all()
-
-    def hold(self, step: int) -> bool:
-        """The person started speaking about ``step``: stop its wait's clock for a while."""
-        with self._lock:
-            if self._waiting is None or self._waiting.step != step:
-                return False
-            self._hold_until = time.monotonic() + self.options.hold_seconds
-            return True
-
-    def skip(self, step: int) -> bool:
-        """Go on without feedback for ``step``; False when it is not the waiting step."""
-        with self._lock:
-            if self._waiting is None or self._waiting.step != step:
-                return False
-            self._resolve({"type": "skip", "step": step, "episode": self._waiting.episode})
-            return True
 
     def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
         """Hear an uploaded utterance about the waiting ``step`` and apply it.
@@ -329,8 +287,7 @@ class LiveSession:
         try:
             samples = load_audio(audio, max_seconds=self.options.max_utterance_seconds)
         except AudioError as exc:
-            with self._lock:
-                self._hold_until = 0.0
+            self._wait.release_hold()
             reason = getattr(exc.__cause__, "error_string", None)  # libsndfile's own words
             if reason is None:
                 raise
@@ -344,19 +301,13 @@ class LiveSession:
             audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
         feedback = self.listener(samples, SAMPLE_RATE)
         with self._lock:
-            waiting = self._waiting is not None and self._waiting.step == step
-            applied = waiting and feedback.reward is not None
-            if applied:
-                message = f"applied to step {step}"
-            elif not waiting:
-                message = f"step {step} is no longer waiting; the feedback was saved, not applied"
-            else:
-                message = f"not understood ({feedback.reason}); say it again, or skip"
+            waiting, applied, message = self._wait.judge(step, feedback)
+            transition = self._wait.item
             event = {
                 "type": "feedback",
                 "step": step,
-                "episode": self._waiting.episode if waiting else None,
-                "t": self._waiting.t if waiting else None,
+                "episode": transition.episode if waiting else None,
+                "t": transition.t if waiting else None,
                 "applied": applied,
                 "audio": audio_name,
                 "transcript": feedback.transcript,
@@ -368,11 +319,11 @@ class LiveSession:
                 "sentiment_model": feedback.sentiment_model,
                 "seconds": feedback.seconds,
             }
-            if applied:
-                self._resolve(event)
+            if applied:  # logged before the trainer can use it
+                self._wait.resolve(self.record.append_event(event))
             else:
                 self.record.append_event(event)
-                self._hold_until = 0.0  # the person may speak again within the wait
+                self._wait.release_hold()  # the person may speak again within the wait
             result = FeedbackResult(step, applied, feedback, audio_name, message)
             self._last_feedback = result.to_dict()
         return result
@@ -380,7 +331,7 @@ class LiveSession:
     def _admit(self, step: int) -> None:
         """Refuse an upload for ``step`` unless it waits and the caps leave room; hold it."""
         with self._lock:
-            if self._waiting is None or self._waiting.step != step:
+            if not self._wait.is_waiting(step):
                 raise NotAccepted(f"step {step} is not waiting for feedback; nothing was stored")
             if self._heard_for_step >= self.options.max_utterances_per_step:
                 raise NotAccepted(
@@ -392,18 +343,18 @@ class LiveSession:
                     f"this session folder holds {self.record.utterances} recordings, the most "
                     "it keeps: go on with skip, or start a new --session folder"
                 )
-            self._hold_until = time.monotonic() + self.options.hold_seconds
+            self._wait.hold(step)
 
     def snapshot(self, max_points: int = 300) -> dict[str, Any]:
         """Everything the page shows, JSON-ready."""
         with self._lock:
             c = self.counters
-            waiting = self._waiting
+            waiting = self._wait.item
             accuracy = c.evaluations[-1] if c.evaluations else None
             return {
                 "status": self._status,
                 "error": self._error,
-                "paused": self._paused,
+                "paused": self._wait.paused,
                 "episode": c.episode,
                 "episodes": self.config.episodes,
                 "steps": c.steps,
@@ -414,7 +365,7 @@ class LiveSession:
                 "feedback_remaining": self.budget - c.feedback_applied,
                 "waiting": waiting.view() if waiting else None,
                 "wait_seconds": self.options.wait_seconds,
-                "wait_left": None if math.isinf(self._wait_left) else round(self._wait_left, 1),
+                "wait_left": self._wait.seconds_left(),
                 "last_step": c.last,
                 "last_feedback": self._last_feedback,
                 "accuracy": accuracy,
@@ -471,7 +422,7 @@ class LiveSession:
 
     def _stopped(self) -> bool:
         with self._lock:
-            return self._stopping
+            return self._wait.stopping
 
     def _set_status(self, status: str) -> None:
         with self._lock:
@@ -480,13 +431,11 @@ class LiveSession:
     def _wait_while_paused(self) -> bool:
         """Block while paused (saving the state once); True if it paused at all."""
         with self._lock:
-            if not self._paused or self._stopping:
+            if not self._wait.paused or self._wait.stopping:
                 return False
             self._status = "paused"
         self._save_checkpoint()
-        with self._lock:
-            while self._paused and not self._stopping:
-                self._lock.wait()
+        self._wait.until_resumed()
         return True
 
     def _step(self) -> None:
@@ -553,41 +502,16 @@ class LiveSession:
         """Wait for the step's feedback, skip or timeout; None when the session stops."""
         self._evaluate()
         with self._lock:
-            self._waiting, self._resolution = transition, None
             self._heard_for_step = 0
-            self._wait_left = self.options.wait_seconds or math.inf
-            self._hold_until = 0.0
-            last = time.monotonic()
             try:
-                while self._resolution is None:
-                    if self._stopping:
-                        return None
-                    now = time.monotonic()
-                    self._status = "paused" if self._paused else "waiting"
-                    if not self._paused and now >= self._hold_until:
-                        self._wait_left -= now - last
-                    last = now
-                    if self._wait_left <= 0:
-                        self._resolve(
-                            {
-                                "type": "timeout",
-                                "step": transition.step,
-                                "episode": transition.episode,
-                            }
-                        )
-                        break
-                    self._lock.wait(timeout=min(self._wait_left, 0.2))
-                return self._resolution
+                fields = {"episode": transition.episode}  # in the skip and timeout events
+                return self._wait.wait(transition.step, transition, fields, self._show_wait)
             finally:
-                self._waiting, self._wait_left = None, math.inf
-                if not self._stopping:
+                if not self._wait.stopping:
                     self._status = "running"
 
-    def _resolve(self, event: dict[str, Any]) -> None:
-        """Log how the waiting step ends, then let the trainer go on (caller holds the lock)."""
-        self._resolution = self.record.append_event(event)
-        self._waiting = None  # resolved once: later feedback or skip for it is not applied
-        self._lock.notify_all()
+    def _show_wait(self, paused: bool) -> None:
+        self._status = "paused" if paused else "waiting"
 
     def _learn(
         self, transition: Transition, q_values: torch.Tensor, resolution: dict[str, Any] | None
@@ -599,7 +523,7 @@ class LiveSession:
         if value is not None:
             reward += value
         next_input = self.inputs[transition.next_obs : transition.next_obs + 1]
-        loss = td_loss(
+        loss = transition_loss(
             q_values,
             transition.action,
             reward,
@@ -639,7 +563,8 @@ class LiveSession:
 
     def _evaluate(self) -> None:
         """Greedy-policy accuracy on the held-out images, appended to the chart history."""
-        accuracy = per_state_accuracy(self.q_network, self.images.test, self.config.task)
+        test = self.images.test
+        accuracy = state_accuracy(self.q_network, test.images, test.labels, self.config.task)
         with self._lock:
             self.counters.evaluations.append(
                 {
@@ -698,29 +623,6 @@ class LiveSession:
         self.env._image_index = env_state["image_index"]
         self.env._steps = env_state["steps"]
         return True
-
-
-def td_loss(
-    q_values: torch.Tensor,
-    action: int,
-    reward: float,
-    terminated: bool,
-    next_input: torch.Tensor,
-    target_network: QNetwork,
-    gamma: float,
-) -> torch.Tensor:
-    """MSE between ``Q(s, a)`` and the TD target ``r`` (terminal) or
-    ``r + gamma * max_a' Q_target(s', a')`` (Algorithm 1, as in :func:`voicereward.rl.dqn.train`).
-
-    :param q_values: the Q-values of ``s``, shape ``(1, n_actions)``, with their graph
-    :param next_input: the preprocessed next observation, shape ``(1, C, H, W)``
-    """
-    target = torch.tensor(reward)
-    if not terminated:
-        with torch.no_grad():
-            next_q = target_network.q_values(next_input)
-        target = target + gamma * next_q.max()
-    return F.mse_loss(q_values[0, action], target)
 
 
 def _downsample(values: list[float], max_points: int) -> list[list[float]]:

@@ -9,7 +9,8 @@ Each training step:
    understood) adds nothing;
 4. target ``y_t = r_t`` if the episode terminated, else ``r_t + gamma * max_a' Q_target(s', a')``
    (a truncated episode still bootstraps: its last state is not terminal);
-5. one gradient step on ``(y_t - Q(s_t, a_t))^2`` (MSE), per transition, as in Algorithm 1;
+5. one gradient step on ``(y_t - Q(s_t, a_t))^2`` (MSE), per transition, as in Algorithm 1
+   (steps 4-5 are :mod:`voicereward.rl.td`'s, which every trainer shares);
 6. every ``target_sync_steps`` steps the target network copies the Q-network.
 
 With ``replay_size > 0`` (off by default, not in the paper) step 5 instead trains on a
@@ -18,6 +19,7 @@ minibatch drawn from a replay buffer of recent transitions.
 After training the greedy policy is evaluated on the *held-out* images: the run has
 **converged to the optimal policy** when, for every one of the 5 states, at least
 ``convergence_threshold`` (95%) of its held-out images get the optimal action (``a = d``).
+The grading is :mod:`voicereward.rl.evaluation`'s (its functions are importable from here too).
 
 The Q-network (ours; the paper does not describe its CNN): the image is average-pooled 4x
 (to 32 x 42), then two strided convolutions (8 and 16 channels), a 64-unit hidden layer and
@@ -49,10 +51,39 @@ import torch.nn.functional as F
 from torch import nn
 
 from voicereward.errors import UserError
-from voicereward.rl.env import TableBalancingEnv, TableTaskConfig, load_images, optimal_action
+from voicereward.rl.env import TableBalancingEnv, TableTaskConfig, load_images
+from voicereward.rl.evaluation import (
+    accuracy_of_actions,
+    greedy_actions,
+    is_converged,
+    per_state_accuracy,
+    state_accuracy,
+)
 from voicereward.rl.feedback import FeedbackSchedule, FeedbackTrainer
 from voicereward.rl.fused_adadelta import FusedAdadelta
-from voicereward.rl.images import IMAGE_SHAPE, STATES, ImageBank, TableImages
+from voicereward.rl.images import IMAGE_SHAPE, STATES, TableImages
+from voicereward.rl.td import td_loss, td_target, transition_loss
+
+# Grading lives in voicereward.rl.evaluation; these names are also imported from here.
+__all__ = [
+    "OPTIMIZERS",
+    "DQNConfig",
+    "NetworkConfig",
+    "QNetwork",
+    "ReplayBuffer",
+    "TrainResult",
+    "accuracy_of_actions",
+    "greedy_actions",
+    "is_converged",
+    "load_checkpoint",
+    "make_optimizer",
+    "per_state_accuracy",
+    "plot_loss_curve",
+    "save_checkpoint",
+    "save_run",
+    "sync_target",
+    "train",
+]
 
 OPTIMIZERS = ("sgd", "adam", "adagrad", "adadelta")
 
@@ -200,43 +231,6 @@ def sync_target(target: nn.Module, online: nn.Module) -> None:
             target_param.copy_(param)
 
 
-# --- evaluation ------------------------------------------------------------------------------
-
-
-def greedy_actions(q_network: QNetwork, images: np.ndarray, chunk: int = 256) -> np.ndarray:
-    """The greedy action index for each uint8 HWC image."""
-    actions = []
-    with torch.no_grad():
-        for start in range(0, len(images), chunk):
-            batch = torch.from_numpy(
-                np.array(images[start : start + chunk])
-            )  # the bank is read-only
-            actions.append(q_network(batch).argmax(dim=1).numpy())
-    return np.concatenate(actions)
-
-
-def per_state_accuracy(
-    q_network: QNetwork, bank: ImageBank, task: TableTaskConfig
-) -> dict[str, float]:
-    """For each state, the share of its images where the greedy action is the optimal one."""
-    return accuracy_of_actions(greedy_actions(q_network, bank.images), bank.labels, task)
-
-
-def accuracy_of_actions(
-    actions: np.ndarray, labels: np.ndarray, task: TableTaskConfig
-) -> dict[str, float]:
-    """For each state, the share of ``actions`` (one per image of that state) that are optimal."""
-    return {
-        name: float(np.mean(actions[labels == state_index] == optimal_action(state_index, task)))
-        for state_index, name in enumerate(STATES)
-    }
-
-
-def is_converged(accuracy: dict[str, float], threshold: float) -> bool:
-    """Optimal-policy convergence: every state's held-out accuracy reaches the threshold."""
-    return all(value >= threshold for value in accuracy.values())
-
-
 # --- optional replay buffer ------------------------------------------------------------------
 
 
@@ -357,10 +351,11 @@ def train(
     optimizer = make_optimizer(config.optimizer, q_network.parameters(), config.learning_rate)
     replay = ReplayBuffer(config.replay_size, config.seed) if config.replay_size else None
 
-    # The environment's images come from a fixed bank; preprocess the bank once and look each
-    # observation up by the image index the environment reports, instead of converting and
-    # pooling a 128 x 170 image at every step.
-    inputs = q_network.preprocess(torch.from_numpy(np.array(env.bank.images)))
+    # The environment shows the train images; preprocess them once and look each observation
+    # up by the image index the environment reports, instead of converting and pooling a
+    # 128 x 170 image at every step.
+    inputs = q_network.preprocess(torch.from_numpy(np.array(images.train.images)))
+    test, gamma = images.test, config.gamma
 
     episode_losses = np.full(config.episodes, np.nan)
     feedback_values: list[float] = []
@@ -399,12 +394,10 @@ def train(
 
                 # 4-5. TD target and one gradient step
                 if replay is None:
-                    target = torch.tensor(reward)
-                    if not terminated:
-                        with torch.no_grad():
-                            next_q = target_network.q_values(inputs[next_obs : next_obs + 1])
-                        target = target + config.gamma * next_q.max()
-                    loss = F.mse_loss(q_values[0, action], target)
+                    next_input = inputs[next_obs : next_obs + 1]
+                    loss = transition_loss(
+                        q_values, action, reward, terminated, next_input, target_network, gamma
+                    )
                 else:
                     replay.add(obs, next_obs, action, reward, terminated)
                     loss = _replay_loss(replay, inputs, q_network, target_network, config)
@@ -428,7 +421,7 @@ def train(
                 episode_losses[episode] = loss_sum / loss_count
             if config.eval_every and (episode + 1) % config.eval_every == 0:
                 began = time.perf_counter()
-                accuracy = per_state_accuracy(q_network, images.test, config.task)
+                accuracy = state_accuracy(q_network, test.images, test.labels, config.task)
                 evaluations.append(
                     {
                         "episode": episode + 1,
@@ -441,7 +434,7 @@ def train(
             if on_episode is not None:
                 on_episode(episode + 1)
         seconds = time.perf_counter() - start - evaluation_seconds
-        accuracy = per_state_accuracy(q_network, images.test, config.task)
+        accuracy = state_accuracy(q_network, test.images, test.labels, config.task)
     finally:
         torch.set_num_threads(previous_threads)
 
@@ -474,9 +467,8 @@ def _replay_loss(
     obs, actions, rewards, next_obs, terminated = replay.sample(config.batch_size)
     with torch.no_grad():
         next_value = target_network.q_values(inputs[next_obs]).max(dim=1).values
-        targets = rewards + config.gamma * next_value * (~terminated)
-    predicted = q_network.q_values(inputs[obs]).gather(1, actions[:, None]).squeeze(1)
-    return F.mse_loss(predicted, targets)
+        targets = td_target(rewards, terminated, next_value, config.gamma)
+    return td_loss(q_network.q_values(inputs[obs]), actions, targets)
 
 
 # --- checkpoints -----------------------------------------------------------------------------

@@ -12,8 +12,9 @@ that size torch spends its time dispatching tiny operations, not computing. This
   im2col ~2x faster than one grouped convolution (``groups=K``) for these small layers.
 - **One optimizer over the stacks**: SGD, Adam, Adagrad and Adadelta are elementwise, so
   :func:`voicereward.rl.dqn.make_optimizer` applied to stacked tensors performs exactly each
-  run's own update. The loss is the *sum* of the runs' squared TD errors: run ``k``'s slice
-  of the gradient is run ``k``'s gradient alone.
+  run's own update. The loss is the *sum* of the runs' squared TD errors (target and error
+  from :mod:`voicereward.rl.td`, as in ``dqn.train``): run ``k``'s slice of the gradient is
+  run ``k``'s gradient alone.
 - **Lockstep in transitions**: at tick ``i`` every unfinished run makes its ``i``-th
   transition. So all runs share the step counter that drives the target-network sync (every
   5 steps) and the optimizers' step counts, as they would one by one. A run that has finished
@@ -54,17 +55,12 @@ from gymnasium.utils import seeding
 from torch import nn
 
 from voicereward.errors import UserError
-from voicereward.rl.dqn import (
-    DQNConfig,
-    QNetwork,
-    TrainResult,
-    accuracy_of_actions,
-    is_converged,
-    make_optimizer,
-)
+from voicereward.rl.dqn import DQNConfig, QNetwork, TrainResult, make_optimizer
 from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images, transition
+from voicereward.rl.evaluation import is_converged, state_accuracy
 from voicereward.rl.feedback import FeedbackTrainer
 from voicereward.rl.images import STATES, TableImages
+from voicereward.rl.td import td_loss, td_target
 
 # Parameter-free layers that act per element or per channel, so they apply unchanged to the
 # members' outputs laid side by side (channel groups, or rows of a batched product).
@@ -296,14 +292,11 @@ def _stacked_conv2d(
 def held_out_accuracy(
     network: QNetwork, test_inputs: torch.Tensor, labels: np.ndarray, task: TableTaskConfig
 ) -> dict[str, float]:
-    """Per state, the share of held-out images whose greedy action is optimal.
-
-    The definition of :func:`voicereward.rl.dqn.per_state_accuracy`, on inputs already
-    preprocessed by :meth:`QNetwork.preprocess`.
+    """Per state, the share of images whose greedy action is optimal: the grading of
+    :func:`voicereward.rl.evaluation.state_accuracy`, on inputs already preprocessed by
+    :meth:`QNetwork.preprocess`, in one forward pass.
     """
-    with torch.no_grad():
-        actions = network.q_values(test_inputs).argmax(dim=1).numpy()
-    return accuracy_of_actions(actions, labels, task)
+    return state_accuracy(network, test_inputs, labels, task, chunk=None, preprocessed=True)
 
 
 def _leaf_layers(network: nn.Module) -> list[tuple[str, nn.Module]]:
@@ -522,11 +515,8 @@ def train_ensemble(
             with torch.no_grad():
                 next_patches = torch.index_select(patches, 0, torch.from_numpy(next_obs))
                 next_q = target.q_values_of_patches(next_patches, image_size).max(dim=1).values
-            targets = torch.where(
-                torch.from_numpy(terminated), reward_tensor, reward_tensor + first.gamma * next_q
-            )
-            chosen = q_values.gather(1, torch.from_numpy(actions)[:, None]).squeeze(1)
-            squared_errors = (chosen - targets) ** 2
+            targets = td_target(reward_tensor, torch.from_numpy(terminated), next_q, first.gamma)
+            squared_errors = td_loss(q_values, torch.from_numpy(actions), targets, "none")
             optimizer.zero_grad(set_to_none=True)
             (squared_errors * torch.from_numpy(active)).sum().backward()
             optimizer.step()
@@ -578,8 +568,8 @@ def train_ensemble(
                 )
                 active = active[keep]
         seconds = (time.perf_counter() - start) / size
-        # Held-out evaluation on the preprocessed test bank: same greedy actions as
-        # dqn.per_state_accuracy, without converting the images again for every run.
+        # Held-out evaluation on the preprocessed test bank: the same grading as dqn.train's,
+        # without converting the images again for every run.
         test_inputs = {
             image_config: members[0].preprocess(torch.from_numpy(np.array(s.test.images)))
             for image_config, s in image_sets.items()

@@ -1,0 +1,175 @@
+"""Measuring and calibrating the pipeline: ``eval`` (voicereward.reward.evaluation) measures
+recognition rates and harm on a clip set, ``calibrate`` (voicereward.reward.calibration_fit)
+refits the calibrated confidence and its default gate."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from voicereward.cli.options import (
+    asr_option,
+    echo_json,
+    engine_options,
+    friendly_errors,
+    gate,
+    gate_option,
+    json_option,
+    model_options,
+    sentiment_option,
+    snap_option,
+)
+
+
+@click.command("eval")
+@click.option(
+    "--manifest",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="CSV of your own recordings (columns path,text,label,voice,condition; paths "
+    "relative to the CSV). Default: speak the dataset with synthesized voices.",
+)
+@click.option(
+    "--voices",
+    default=None,
+    help="Comma-separated voices for the synthesized set: espeak-ng names and/or hibari:heart, "
+    "piper:joe (default: en-us,en-gb,en-us+f3 and the installed neural voices).",
+)
+@click.option(
+    "--snr",
+    "snrs",
+    multiple=True,
+    default=("clean", "10"),
+    show_default=True,
+    help="Noise conditions of the synthesized set: 'clean' or an SNR in dB (repeatable).",
+)
+@asr_option
+@model_options
+@snap_option
+@sentiment_option
+@gate_option
+@click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
+@json_option("Print the figures as JSON.")
+@click.option("--mistakes", is_flag=True, help="Also list every clip the pipeline got wrong.")
+@click.option(
+    "--plots",
+    "plots_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write risk_coverage.png and reliability.png into this folder.",
+)
+@friendly_errors
+def eval_command(
+    manifest: str | None,
+    voices: str | None,
+    snrs: tuple[str, ...],
+    asr_engine: str,
+    model: str | None,
+    lang: str | None,
+    vocabulary: str | None,
+    snap_vocabulary: float | None,
+    sentiment_model: str | None,
+    min_confidence: str | None,
+    runs: int,
+    as_json: bool,
+    mistakes: bool,
+    plots_dir: str | None,
+) -> None:
+    """Measure recognition rates (paper: 86% / 96%) and harm: wrong-sign and abstention rates."""
+    import tempfile
+
+    from tqdm import tqdm
+
+    from voicereward.reward import evaluation
+    from voicereward.reward.pipeline import VoiceFeedback
+
+    try:
+        snrs_db = [None if s == "clean" else float(s) for s in snrs]
+    except ValueError as exc:
+        raise click.BadParameter(f"--snr takes 'clean' or a number of dB ({exc})") from exc
+    # a bad manifest fails before the models take seconds to load
+    clips = evaluation.read_manifest(manifest) if manifest else None
+    feedback = VoiceFeedback(
+        asr_engine,
+        sentiment_model,
+        asr_options=engine_options(asr_engine, snap_vocabulary, model, lang, vocabulary),
+        **gate(min_confidence),
+    )
+    with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
+        if clips is None:
+            click.echo("synthesizing the dataset...", err=True)
+            voice_list = voices.split(",") if voices else None
+            clips = evaluation.synthesize_dataset(scratch, voice_list, snrs_db)
+        with tqdm(total=len(clips) * runs, unit="clip", file=sys.stderr) as bar:
+            result = evaluation.evaluate(feedback, clips, runs=runs, progress=bar.update)
+    if not mistakes:
+        result.pop("mistakes")
+    if plots_dir:
+        for path in evaluation.write_plots(result, plots_dir):
+            click.echo(f"wrote {path}", err=True)
+    if as_json:
+        echo_json(result, indent=1)
+    else:
+        click.echo(evaluation.format_report(result))
+        for m in result.get("mistakes", []):
+            click.echo(
+                f"  {m['voice']}/{m['condition']}: {m['text']!r} -> "
+                f"{m['transcript']!r} reward={m['reward']} {m['reason'] or ''}"
+            )
+
+
+@click.command("calibrate")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Where to write the calibrator JSON (default: the package's "
+    "voicereward/data/calibrator.json).",
+)
+@click.option(
+    "--results",
+    "results_dir",
+    type=click.Path(file_okay=False),
+    default="eval/results/calibration",
+    show_default=True,
+    help="Folder for report.json, reliability.png and risk_coverage.png.",
+)
+@sentiment_option
+@click.option("--no-cache", is_flag=True, help="Transcribe every clip again.")
+@friendly_errors
+def calibrate_command(
+    out: str | None, results_dir: str, sentiment_model: str | None, no_cache: bool
+) -> None:
+    """Fit the calibrated confidence and choose the default min_confidence (minutes).
+
+    No clip is in two splits: espeak-ng voices are each in one of fit, validation (the
+    threshold, with the neural voice's other half of the phrases) and test; the test phrases
+    and one neural voice family are held out of both; see voicereward.reward.calibration_fit.
+    """
+    from voicereward.reward import calibration_fit
+
+    meta = calibration_fit.fit(
+        out,
+        results_dir=results_dir,
+        sentiment=sentiment_model,
+        use_cache=not no_cache,
+        progress=lambda line: click.echo(line, err=True),
+    )
+    for split, conditions in meta["by_condition"].items():
+        for condition, figures in conditions.items():
+            gated = figures["gated"]
+            target = figures.get("target")
+            verdict = (
+                "" if target is None else ("  target met" if target["met"] else "  target missed")
+            )
+            click.echo(
+                f"{split:<19} {condition:<7} coverage {gated['coverage']:6.1%}  wrong sign "
+                f"{gated['wrong_sign_rate']:5.1%} (always answering: "
+                f"{figures['always_answer']['wrong_sign_rate']:5.1%}){verdict}"
+            )
+    click.echo(f"ECE: {', '.join(f'{k} {v:.3f}' for k, v in meta['ece'].items() if v is not None)}")
+    click.echo(
+        f"stricter threshold (the espeak-ng validation clips' choice): "
+        f"{meta['strict_threshold']:.2f}; its figures are under 'strict' in report.json"
+    )

@@ -1,0 +1,426 @@
+"""``voicereward experiment``: the paper's grid (the group's own command, Tables 4 and 5 and
+Figure 3) and its sub-commands ``sweep`` (baseline convergence vs image nuisance) and
+``feedback-errors`` (what wrong feedback costs), over voicereward.experiments.
+
+Every finished run is stored in the report folder's runs.sqlite, so a rerun resumes and
+``--report-only`` rebuilds the report without training.
+"""
+
+from __future__ import annotations
+
+import click
+
+from voicereward.cli.options import (
+    FEEDBACK_SCHEDULES,
+    comma_list,
+    echo_json,
+    episodes_option,
+    eval_split_option,
+    friendly_errors,
+    image_count_options,
+    image_folder_option,
+    json_option,
+    optimizers_option,
+    parallel_options,
+    probability_or,
+    report_folder_option,
+    report_only_option,
+    runs_option,
+    task_options,
+    threshold_option,
+    trainer_option,
+)
+
+
+def _trainer_gate(value: str | None) -> float | str | None:
+    """The experiment's ``--min-confidence``: none given is no gate (the committed grids)."""
+    return None if value is None else probability_or(value, "calibrated")
+
+
+def _load_average() -> str:
+    import os
+
+    average = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return f"load average {average} at the end, {os.cpu_count()} cores"
+
+
+def _trained(count: int, seconds: float) -> str:
+    """The report's line on the runs this command trained."""
+    return f"{count} in {seconds:.0f} s ({_load_average()})"
+
+
+def _episode_bar(runs: int, episodes: int, disable: bool = False):
+    """A progress bar over the episodes of ``runs`` runs, and the ``on_progress`` that moves
+    it (the library's callback: runs done, runs in all, episodes newly trained)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=runs * episodes, unit="ep", disable=disable, mininterval=1.0)
+
+    def on_progress(done: int, total: int, new_episodes: int) -> None:
+        if bar.n == 0 and new_episodes == 0 and done:  # runs already stored: not timed
+            bar.total = (total - done) * episodes
+        bar.update(new_episodes)
+        bar.set_postfix_str(f"runs {done}/{total}", refresh=False)
+
+    return bar, on_progress
+
+
+@click.group("experiment", invoke_without_command=True)
+@runs_option()
+@episodes_option
+@optimizers_option()
+@click.option(
+    "--feedback",
+    default=None,
+    callback=comma_list(FEEDBACK_SCHEDULES),
+    help="Comma-separated feedback schedules [default: none,consec,prdc; Prdc-VF only "
+    "with sgd and adam, as in the paper].",
+)
+@trainer_option(
+    "Who gives the feedback: voice (speech -> ASR -> sentiment, each clip computed once and "
+    "cached), text (sentiment of the phrase text), oracle (exact +/-1)."
+)
+@image_folder_option("Real table images (one sub-folder per state) instead of rendered ones.")
+@task_options
+@eval_split_option(
+    "Images the convergence verdict is judged on: test (held-out) or train (the images the "
+    "network trained on). Every run is judged on both and stores both."
+)
+@click.option(
+    "--snr",
+    type=float,
+    default=None,
+    help="Voice trainer: mix white noise into every clip at this SNR in dB [default: clean].",
+)
+@click.option(
+    "--min-confidence",
+    callback=lambda ctx, param, value: _trainer_gate(value),
+    default=None,
+    help="Voice trainer: the pipeline's confidence gate, a probability in 0-1 or 'calibrated' "
+    "(the library's calibrated confidence and threshold); below it no feedback is given "
+    "[default: no gate].",
+)
+@click.option(
+    "--flip-fraction",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.0,
+    show_default=True,
+    help="Adversarial trainer: flip the sign of this share of the feedbacks (drawn per run).",
+)
+@report_folder_option("experiment")
+@report_only_option
+@click.option(
+    "--backend",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="local: a process pool on this machine; ray: a Ray cluster (pip install "
+    "'voicereward[ray]').",
+)
+@click.option(
+    "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
+)
+@parallel_options
+@json_option("Print the settings as JSON; no progress.")
+@click.pass_context
+@friendly_errors
+def experiment_command(
+    ctx: click.Context,
+    runs: int,
+    episodes: int,
+    optimizers: list[str] | None,
+    feedback: list[str] | None,
+    trainer: str,
+    image_folder: str | None,
+    nuisance: float | None,
+    train_images: int,
+    test_images: int,
+    threshold: float,
+    eval_split: str,
+    snr: float | None,
+    min_confidence: float | str | None,
+    flip_fraction: float,
+    out: str,
+    report_only: bool,
+    backend: str,
+    address: str | None,
+    workers: int | None,
+    batch_size: int | None,
+    as_json: bool,
+) -> None:
+    """Reproduce the paper's Tables 4 and 5 and Figure 3: train the grid, write the report.
+
+    The task's conditions (images, convergence threshold, eval split) and the trainer's
+    (speech noise, confidence gate, flipped signs) are part of every run's key and printed
+    in the report's header.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    import time
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from voicereward import experiments
+    from voicereward.experiments.report import settings_json, summarise, write_report
+    from voicereward.experiments.store import ResultStore
+
+    specs = experiments.plan_grid(runs, episodes, optimizers, feedback, trainer)
+    base = experiments.base_config(nuisance, image_folder, train_images, test_images, threshold)
+    speech = {"snr_db": snr, "min_confidence": min_confidence, "flip_fraction": flip_fraction}
+    kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
+    out_dir = Path(out)
+    store = ResultStore(out_dir / "runs.sqlite")
+    started = time.perf_counter()
+    if report_only:
+        source = experiments.build_feedback_source(kind, compute=False, **speech)
+        keys = experiments.grid_keys(specs, base, source.fingerprint, eval_split)
+        computed = 0
+    else:
+        clip_bar = tqdm(
+            desc="voice clips", unit="clip", disable=as_json or kind != "voice", leave=False
+        )
+
+        def on_clip(done: int, total: int) -> None:
+            clip_bar.total = total
+            clip_bar.update(done - clip_bar.n)
+
+        source = experiments.build_feedback_source(kind, on_clip=on_clip, **speech)
+        clip_bar.close()
+        bar, on_progress = _episode_bar(len(specs), episodes, disable=as_json)
+        result = experiments.run_experiment(
+            specs,
+            store,
+            base,
+            backend,
+            workers,
+            batch_size,
+            address,
+            source,
+            on_progress,
+            eval_split,
+        )
+        bar.close()
+        keys, computed = result.keys, result.computed
+    records = store.get(keys)
+    seconds = time.perf_counter() - started
+    if report_only:
+        trained = sum(r.summary.get("seconds", 0.0) for r in records)
+        how = (
+            f"none: rebuilt from the store with --report-only; the stored runs' training took "
+            f"{trained / 60:.0f} min summed over runs (each run's share of its batch's wall "
+            "time; parallel workers overlap)"
+        )
+    else:
+        how = _trained(computed, seconds)
+    images = base.task.images
+    context = {
+        "grid": f"{len(specs)} runs: {runs} per setting, {episodes} episodes each",
+        "trainer": trainer,
+        "images": (
+            f"real images from {images.folder} (test fraction {images.test_fraction})"
+            if images.folder
+            else f"rendered, nuisance {images.nuisance:g}, {images.train_per_class} training "
+            f"and {images.test_per_class} held-out images per state"
+        ),
+        "convergence judged on": (
+            "held-out images (test)" if eval_split == "test" else "the training images (train)"
+        ),
+        "speech conditions": (
+            f"SNR {'clean' if snr is None else f'{snr:g} dB'}, confidence gate "
+            f"{'none' if min_confidence is None else min_confidence}, flipped signs "
+            f"{flip_fraction:.0%}"
+        ),
+        "runs trained by this command": how,
+        "hyperparameters": "Table 3 defaults of voicereward.rl.dqn.DQNConfig",
+        "threshold": base.convergence_threshold,
+        "eval_split": eval_split,
+    }
+    report = write_report(records, out_dir, context, missing=len(specs) - len(records))
+    store.close()
+    if as_json:
+        echo_json(settings_json(summarise(records)))
+        return
+    for cell in summarise(records):
+        low, high = cell.ci95
+        paper = "-" if cell.paper_rate is None else f"{cell.paper_rate:.0%}"
+        click.echo(
+            f"{cell.optimizer:>8} {cell.feedback:>6}: {cell.converged}/{cell.runs} converged "
+            f"({cell.rate:.0%}, 95% CI {low:.0%}-{high:.0%}; paper {paper})"
+        )
+    if len(records) < len(specs):
+        hint = (
+            " (voice-trainer runs are keyed by the clip values in the clip cache: use the "
+            "VOICEREWARD_CACHE of the training)"
+            if report_only and trainer == "voice"
+            else ""
+        )
+        click.echo(f"{len(specs) - len(records)} runs of this grid are not stored yet{hint}")
+    click.echo(f"wrote {report}")
+
+
+@experiment_command.command("sweep")
+@click.option(
+    "--levels",
+    default="0,0.05,0.1,0.2,0.3,0.5,1.0",
+    show_default=True,
+    help="Comma-separated nuisance levels of the rendered images.",
+)
+@runs_option(10, "Runs (seeds) per level and optimizer.")
+@episodes_option
+@optimizers_option()
+@image_count_options
+@threshold_option
+@report_folder_option("difficulty-sweep")
+@report_only_option
+@parallel_options
+@friendly_errors
+def experiment_sweep_command(
+    levels: str,
+    runs: int,
+    episodes: int,
+    optimizers: list[str] | None,
+    train_images: int,
+    test_images: int,
+    threshold: float,
+    out: str,
+    report_only: bool,
+    workers: int | None,
+    batch_size: int | None,
+) -> None:
+    """Baseline convergence vs image nuisance, judged on held-out and training images; picks
+    the condition whose baseline rates are closest to the paper's."""
+    import time
+    from pathlib import Path
+
+    from voicereward import experiments
+    from voicereward.experiments import sweep as experiment_sweep
+    from voicereward.experiments.store import ResultStore
+
+    try:
+        level_list = [float(item) for item in levels.split(",") if item.strip()]
+    except ValueError as exc:
+        raise click.BadParameter(f"comma-separated numbers, got {levels!r}") from exc
+    base = experiments.base_config(None, None, train_images, test_images, threshold)
+    specs = experiment_sweep.plan_sweep(level_list, runs, episodes, optimizers, base)
+    out_dir = Path(out)
+    started = time.perf_counter()
+    with ResultStore(out_dir / "runs.sqlite") as store:
+        if report_only:
+            records = experiment_sweep.sweep_records(specs, store, base)
+            how = "none: rebuilt from the store with --report-only"
+        else:
+            bar, on_progress = _episode_bar(len(specs), episodes)
+            records, computed = experiment_sweep.run_sweep(
+                specs, store, base, workers, batch_size, on_progress
+            )
+            bar.close()
+            how = _trained(computed, time.perf_counter() - started)
+    context = {
+        "sweep": f"{len(specs)} runs: {runs} per level and optimizer, {episodes} episodes each",
+        "nuisance levels": ", ".join(f"{level:g}" for level in sorted(set(level_list))),
+        "images": f"rendered, {train_images} training and {test_images} held-out per state",
+        "runs trained by this command": how,
+        "hyperparameters": "Table 3 defaults of voicereward.rl.dqn.DQNConfig",
+        "threshold": threshold,
+    }
+    missing = len(specs) - len(records["test"])
+    report = experiment_sweep.write_sweep_report(records, out_dir, context, missing)
+    for row in experiment_sweep.conditions(experiment_sweep.sweep_table(records)):
+        distance = "-" if row["distance"] is None else f"{row['distance']:.3f}"
+        click.echo(
+            f"nuisance {row['nuisance']:g} on {row['eval_split']}: distance to the paper "
+            f"{distance} ({row['runs']} runs per optimizer)"
+        )
+    if missing:
+        click.echo(f"{missing} runs of this sweep are not stored yet")
+    click.echo(f"wrote {report}")
+
+
+@experiment_command.command("feedback-errors")
+@runs_option()
+@episodes_option
+@optimizers_option("adam,sgd")
+@task_options
+@eval_split_option("Images the convergence verdict is judged on: test (held-out) or train.")
+@report_folder_option("feedback-errors", "Report folder.")
+@click.option(
+    "--store",
+    "store_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="The SQLite store of finished runs [default: OUT/runs.sqlite]; give a paper-matched "
+    "grid's store to reuse its baseline and clean-voice runs.",
+)
+@report_only_option
+@parallel_options
+@friendly_errors
+def experiment_feedback_errors_command(
+    runs: int,
+    episodes: int,
+    optimizers: list[str],
+    nuisance: float | None,
+    train_images: int,
+    test_images: int,
+    threshold: float,
+    eval_split: str,
+    out: str,
+    store_path: str | None,
+    report_only: bool,
+    workers: int | None,
+    batch_size: int | None,
+) -> None:
+    """What wrong feedback costs: Consec-VF with the oracle, the voice pipeline (clean, 10 dB,
+    10 dB gated) and sign-flipping trainers, with the wrong-sign feedbacks each gave."""
+    import time
+    from pathlib import Path
+
+    from voicereward import experiments
+    from voicereward.experiments import feedback_errors as errors
+    from voicereward.experiments.store import ResultStore
+
+    base = experiments.base_config(nuisance, None, train_images, test_images, threshold)
+    out_dir = Path(out)
+    started = time.perf_counter()
+
+    def on_condition(name: str) -> None:
+        click.echo(f"{name} ({time.perf_counter() - started:.0f} s)", err=True)
+
+    with ResultStore(store_path or out_dir / "runs.sqlite") as store:
+        records, trained = errors.run_feedback_errors(
+            store,
+            base,
+            runs=runs,
+            episodes=episodes,
+            optimizers=optimizers,
+            eval_split=eval_split,
+            workers=workers,
+            batch_size=batch_size,
+            compute=not report_only,
+            on_condition=None if report_only else on_condition,
+        )
+    images = base.task.images
+    context = {
+        "runs": f"{runs} per trainer and optimizer, {episodes} episodes each",
+        "images": f"rendered, nuisance {images.nuisance:g}, {images.train_per_class} training "
+        f"and {images.test_per_class} held-out per state",
+        "convergence": f"every state >= {threshold:.0%} optimal, judged on the "
+        + ("held-out images" if eval_split == "test" else "training images"),
+        "runs trained by this command": (
+            "none: rebuilt from the store with --report-only"
+            if report_only
+            else _trained(trained, time.perf_counter() - started)
+        ),
+    }
+    expected = (1 + len(errors.TRAINER_CONDITIONS)) * runs * len(optimizers)
+    missing = expected - sum(len(r) for r in records.values())
+    report = errors.write_feedback_errors_report(records, out_dir, context, missing)
+    for row in errors.summarise_conditions(records):
+        click.echo(
+            f"{row['condition']:>34} {row['optimizer']:>5}: {row['converged']}/{row['runs']} "
+            f"converged, {row['wrong_sign_per_run']:.1f} wrong-sign and {row['none_per_run']:.1f}"
+            " missing feedbacks per run"
+        )
+    if missing:
+        click.echo(f"{missing} runs are not stored yet")
+    click.echo(f"wrote {report}")

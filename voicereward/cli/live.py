@@ -1,0 +1,126 @@
+"""``voicereward live``: train the table-balancing DQN by talking to it in a local web page
+(voicereward.live). The server and session are imported when the command runs, so that a test
+can replace ``voicereward.live.server.serve``."""
+
+from __future__ import annotations
+
+import click
+
+from voicereward.cli.options import (
+    asr_option,
+    engine_options,
+    friendly_errors,
+    image_folder_option,
+    optimizer_option,
+    seed_option,
+    sentiment_option,
+    snap_option,
+)
+
+
+@click.command("live")
+@click.option(
+    "--host",
+    default="127.0.0.1",
+    show_default=True,
+    help="Address to serve on; anything but loopback serves others on the network, who then "
+    "need the random token of the printed address.",
+)
+@click.option("--port", default=8000, show_default=True, help="Port to serve on.")
+@click.option(
+    "--session",
+    "session_dir",
+    type=click.Path(file_okay=False),
+    default="live-session",
+    show_default=True,
+    help="Session folder: every feedback and the training state are saved here; an "
+    "existing session folder is resumed.",
+)
+@click.option(
+    "--feedback-budget",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Feedbacks the session asks for, one per episode from the start (Consec-VF) "
+    "[new session: 100].",
+)
+@optimizer_option(None, "Optimizer of the Q-network [new session: adam].")
+@seed_option("Seed of network, env and exploration [0].", default=None)
+@click.option(
+    "--episodes", type=click.IntRange(min=1), default=None, help="Training episodes [20000]."
+)
+@image_folder_option(
+    "Real table images, one sub-folder per state, instead of rendered ones (new session)."
+)
+@click.option(
+    "--wait-seconds",
+    type=click.FloatRange(min=0),
+    default=30.0,
+    show_default=True,
+    help="How long a step waits for feedback before going on without it (0: until "
+    "feedback or skip).",
+)
+@asr_option
+@snap_option
+@sentiment_option
+@friendly_errors
+def live_command(
+    host: str,
+    port: int,
+    session_dir: str,
+    feedback_budget: int | None,
+    optimizer: str | None,
+    seed: int | None,
+    episodes: int | None,
+    image_folder: str | None,
+    wait_seconds: float,
+    asr_engine: str,
+    snap_vocabulary: float | None,
+    sentiment_model: str | None,
+) -> None:
+    """Train the table-balancing DQN by talking to it, in a local web page.
+
+    Open the printed address, watch the robot's action, hold the button (or the space bar)
+    and say how it did. Ctrl+C stops and saves; run again with the same --session to resume.
+    """
+    from voicereward.live.access import AccessPolicy
+    from voicereward.live.record import SessionRecord
+    from voicereward.live.server import serve
+    from voicereward.live.session import LiveOptions, LiveSession, resolve_config
+    from voicereward.reward.pipeline import VoiceFeedback
+    from voicereward.rl.env import ImageConfig, TableTaskConfig
+
+    overrides = {
+        name: value
+        for name, value in {
+            "voice_feedbacks": feedback_budget,
+            "optimizer": optimizer,
+            "seed": seed,
+            "episodes": episodes,
+        }.items()
+        if value is not None
+    }
+    if image_folder is not None:
+        overrides["task"] = TableTaskConfig(images=ImageConfig(folder=image_folder))
+    # refuse contradicting settings before the models take seconds to load
+    resolve_config(SessionRecord(session_dir).load_config(), overrides)
+    click.echo("loading the speech and sentiment models...", err=True)
+    listener = VoiceFeedback(
+        asr_engine, sentiment_model, asr_options=engine_options(asr_engine, snap_vocabulary)
+    )
+    session = LiveSession(session_dir, listener, overrides, LiveOptions(wait_seconds=wait_seconds))
+    counters = session.counters
+    if session.resumed:
+        click.echo(
+            f"resuming {session_dir}: episode {counters.episode}, "
+            f"{counters.feedback_applied} of {session.budget} feedbacks given"
+        )
+    else:
+        click.echo(
+            f"new session in {session_dir} ({session.config.optimizer}, seed "
+            f"{session.config.seed}, {session.budget} feedbacks)"
+        )
+    access = AccessPolicy.for_host(host)
+    if access.token is not None:
+        click.echo(f"serving on {host}: the page and API need the token in this address")
+    click.echo(f"open {access.url(host, port)} in a browser; Ctrl+C stops and saves")
+    serve(session, host, port, access)

@@ -1,0 +1,375 @@
+"""What several commands share, each defined once: options, their parsing, error handling.
+
+- behaviour of every command: :func:`friendly_errors`, :func:`echo_json`, :data:`SEED`;
+- option decorators: one option, or a fixed run of options in help order (click lists options
+  in the order a command's decorators stand, top to bottom). Where commands word an option's
+  help differently, a factory takes the help text: the name, type and default stay one
+  definition and every ``--help`` reads as before;
+- the speech options' parsing into the library's engine and gate options.
+
+An option used by one command only stays with that command. Nothing here imports torch or a
+model: ``voicereward --help`` must stay instant.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from voicereward.errors import UserError
+
+OPTIMIZERS = ("sgd", "adam", "adagrad", "adadelta")
+FEEDBACK_SCHEDULES = ("none", "consec", "prdc")
+TRAINERS = ("voice", "text", "oracle")
+
+# --- every command ------------------------------------------------------------------------
+
+
+def friendly_errors(func):
+    """Turn a :class:`UserError` into ``error: ...`` on stderr and exit code 2."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except UserError as exc:
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(2)
+
+    return wrapper
+
+
+def echo_json(value, indent: int | None = None) -> None:
+    """Print ``value`` as JSON: one line, or indented for a reader."""
+    click.echo(json.dumps(value, indent=indent))
+
+
+def option_group(*decorators):
+    """One decorator that applies ``decorators`` as if written in this order above a command."""
+
+    def decorate(func):
+        for decorator in reversed(decorators):
+            func = decorator(func)
+        return func
+
+    return decorate
+
+
+def json_option(help: str):
+    """``--json``: the command prints JSON instead of text (what JSON, ``help`` says)."""
+    return click.option("--json", "as_json", is_flag=True, help=help)
+
+
+class SeedType(click.ParamType):
+    """A seed: an integer in [0, 2**32), the range numpy, torch and the environment accept.
+    Checked while parsing, so a bad seed stops a command before it writes anything."""
+
+    name = "seed"
+
+    def convert(self, value, param, ctx) -> int:
+        try:
+            seed = int(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not an integer: give a seed from 0 to 4294967295", param, ctx)
+        if not 0 <= seed < 2**32:
+            self.fail(f"{value} is out of range: a seed is from 0 to 4294967295", param, ctx)
+        return seed
+
+
+SEED = SeedType()
+
+
+def seed_option(help: str, default: int | None = 0):
+    """``--seed``, checked by :data:`SEED`; ``default=None`` leaves the choice to the library."""
+    return click.option(
+        "--seed", type=SEED, default=default, show_default=default is not None, help=help
+    )
+
+
+def comma_list(choices: tuple[str, ...]):
+    """A click callback: ``"a,b"`` -> ``["a", "b"]``, each checked against ``choices``."""
+
+    def parse(_ctx, _param, value: str | None) -> list[str] | None:
+        if value is None:
+            return None
+        names = [n.strip() for n in value.split(",") if n.strip()]
+        unknown = [n for n in names if n not in choices]
+        if unknown:
+            raise click.BadParameter(f"unknown {', '.join(unknown)}; use some of {choices}")
+        return names
+
+    return parse
+
+
+def probability_or(value: str, word: str, option: str = "--min-confidence") -> float | str:
+    """A probability in 0-1, or the one ``word`` the option also takes."""
+    if value.strip().lower() == word:
+        return word
+    try:
+        number = float(value)
+    except ValueError:
+        number = -1.0
+    if not 0.0 <= number <= 1.0:
+        raise click.BadParameter(
+            f"takes a probability in 0-1 or '{word}', got {value!r}", param_hint=option
+        )
+    return number
+
+
+# --- speech: which engine and models, the confidence gate ---------------------------------
+
+EXIT_CODES = (
+    "Exit status: 0 when every FILE was read (one without speech or feedback included); 1 "
+    "when some FILE is not usable audio (empty, corrupt, not audio); 2 when some FILE is "
+    "missing or not a file, or the options are wrong. The other files are printed either way."
+)
+"""The epilog of the commands that read audio FILES."""
+
+
+def not_a_file(path: str) -> bool:
+    """Say on stderr why ``path`` cannot be an input file; False when it can."""
+    if Path(path).is_file():
+        return False
+    what = "is not a file" if Path(path).exists() else "not found"
+    click.echo(f"error: {path}: {what}", err=True)
+    return True
+
+
+asr_option = click.option(
+    "--asr",
+    "--engine",
+    "asr_engine",
+    default="whisper",
+    show_default=True,
+    type=click.Choice(["whisper", "vosk", "pocketsphinx"]),
+    help="ASR engine.",
+)
+snap_option = click.option(
+    "--snap-vocabulary",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Closed vocabulary (whisper only): a transcript that is not a dataset phrase becomes "
+    "the phrase that sounds nearest, when within this phoneme distance (0-1, e.g. 0.3). Off "
+    "by default: it also pulls other speech onto the phrases.",
+)
+model_options = option_group(
+    click.option(
+        "--model", default=None, help="Whisper model name/folder (tiny.en, base), or Vosk folder."
+    ),
+    click.option(
+        "--lang", default=None, help="Spoken language: whisper language code, or Vosk language."
+    ),
+    click.option(
+        "--vocabulary",
+        default=None,
+        help="'dataset' (the 100 phrases; whisper's default), 'none', or a text file with one "
+        "phrase per line (a grammar for vosk and pocketsphinx).",
+    ),
+)
+"""``--model``, ``--lang`` and ``--vocabulary``: what the engine loads and expects."""
+
+sentiment_option = click.option(
+    "--sentiment-model",
+    default=None,
+    help="Sentiment model: student (default, embedded), minilm (the earlier head), llm (Gemma 3 "
+    "270M read few-shot, needs the llm extra; llm:smollm2-135m for SmolLM2), vader, or a "
+    "Hugging Face sequence-classification checkpoint path or hub id.",
+)
+gate_option = click.option(
+    "--min-confidence",
+    default=None,
+    metavar="P|none",
+    help="Give no feedback when the calibrated probability that the reward's sign is right is "
+    "below P (0-1); 'none' always answers. Default: the library's calibrated default.",
+)
+
+
+def engine_options(
+    asr_engine: str,
+    snap_vocabulary: float | None = None,
+    model: str | None = None,
+    lang: str | None = None,
+    vocabulary: str | None = None,
+) -> dict:
+    """The engine options the shared command-line flags ask for (same for every command)."""
+    options: dict = {}
+    if snap_vocabulary is not None:
+        if asr_engine != "whisper":
+            raise click.BadParameter(
+                "only the whisper engine snaps", param_hint="--snap-vocabulary"
+            )
+        options["snap_vocabulary"] = snap_vocabulary
+    if model is not None:
+        if asr_engine == "pocketsphinx":
+            raise click.BadParameter("pocketsphinx has one built-in model", param_hint="--model")
+        options["model"] = model
+    if lang is not None:
+        if asr_engine == "pocketsphinx":
+            raise click.BadParameter("pocketsphinx speaks en-us only", param_hint="--lang")
+        options["language" if asr_engine == "whisper" else "lang"] = lang
+    if vocabulary == "dataset":
+        options["vocabulary"] = "dataset"
+    elif vocabulary == "none":
+        options["vocabulary"] = None
+    elif vocabulary is not None:
+        if not Path(vocabulary).is_file():
+            raise UserError(f"--vocabulary: no such file {vocabulary}")
+        lines = Path(vocabulary).read_text(encoding="utf-8").splitlines()
+        options["vocabulary"] = [line.strip() for line in lines if line.strip()]
+    return options
+
+
+def gate(min_confidence: str | None) -> dict:
+    """VoiceFeedback's gate options for ``--min-confidence`` (nothing given: its default)."""
+    if min_confidence is None:
+        return {}
+    value = probability_or(min_confidence, "none")
+    return {"min_confidence": None if value == "none" else value}
+
+
+# --- the table task and the DQN -------------------------------------------------------------
+
+
+def optimizer_option(default: str | None, help: str):
+    """``--optimizer``: one of :data:`OPTIMIZERS`."""
+    return click.option(
+        "--optimizer",
+        type=click.Choice(list(OPTIMIZERS)),
+        default=default,
+        show_default=default is not None,
+        help=help,
+    )
+
+
+def trainer_option(help: str):
+    """``--trainer``: who gives the feedback, one of :data:`TRAINERS`."""
+    return click.option(
+        "--trainer",
+        type=click.Choice(list(TRAINERS)),
+        default="voice",
+        show_default=True,
+        help=help,
+    )
+
+
+def image_folder_option(help: str):
+    """``--images FOLDER``: real table images, one sub-folder per state."""
+    return click.option(
+        "--images",
+        "image_folder",
+        type=click.Path(exists=True, file_okay=False),
+        default=None,
+        help=help,
+    )
+
+
+def nuisance_option(help: str):
+    """``--nuisance``: how much the rendered images vary; none given, the library's level."""
+    return click.option("--nuisance", type=click.FloatRange(0.0, 1.0), default=None, help=help)
+
+
+image_count_options = option_group(
+    click.option(
+        "--train-images", default=200, show_default=True, help="Rendered training images per state."
+    ),
+    click.option(
+        "--test-images", default=100, show_default=True, help="Rendered held-out images per state."
+    ),
+)
+threshold_option = click.option(
+    "--threshold",
+    type=click.FloatRange(0.0, 1.0, min_open=True),
+    default=0.95,
+    show_default=True,
+    help="Convergence: the share of every state's images that must get the optimal action.",
+)
+task_options = option_group(
+    nuisance_option(
+        "Nuisance variation of the rendered images, 0 (one clean view per state) to 1 "
+        "(heavy) [default: 0.5]."
+    ),
+    image_count_options,
+    threshold_option,
+)
+"""The rendered task of the experiment commands: nuisance, image counts, convergence."""
+
+
+# --- the experiment commands' grids ---------------------------------------------------------
+
+
+def runs_option(default: int = 30, help: str = "Runs (seeds) per setting."):
+    """``--runs``: seeds per cell of an experiment's grid."""
+    return click.option("--runs", default=default, show_default=True, help=help)
+
+
+episodes_option = click.option(
+    "--episodes", default=20_000, show_default=True, help="Episodes per run."
+)
+
+
+def optimizers_option(default: str | None = None):
+    """``--optimizers a,b``, some of :data:`OPTIMIZERS`; no ``default``: all of them."""
+    if default is None:
+        return click.option(
+            "--optimizers",
+            default=None,
+            callback=comma_list(OPTIMIZERS),
+            help="Comma-separated optimizers [default: sgd,adam,adagrad,adadelta].",
+        )
+    return click.option(
+        "--optimizers",
+        default=default,
+        show_default=True,
+        callback=comma_list(OPTIMIZERS),
+        help="Comma-separated optimizers.",
+    )
+
+
+def eval_split_option(help: str):
+    """``--eval-split``: the images the convergence verdict is judged on."""
+    return click.option(
+        "--eval-split",
+        type=click.Choice(["test", "train"]),
+        default="test",
+        show_default=True,
+        help=help,
+    )
+
+
+RESUMABLE = "Report folder; its runs.sqlite stores every finished run (rerun to resume)."
+
+
+def report_folder_option(default: str, help: str = RESUMABLE):
+    """``--out``: the report folder of an experiment command."""
+    return click.option(
+        "--out", type=click.Path(file_okay=False), default=default, show_default=True, help=help
+    )
+
+
+report_only_option = click.option(
+    "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
+)
+parallel_options = option_group(
+    click.option(
+        "--workers",
+        default=None,
+        type=click.IntRange(min=1),
+        help="Local processes, each using cores/workers torch threads; 1 trains in this process "
+        "[default: one per two cores].",
+    ),
+    # experiments.DEFAULT_BATCH_SIZE (not imported: that module loads torch, the CLI starts
+    # without)
+    click.option(
+        "--batch-size",
+        default=None,
+        type=click.IntRange(min=1),
+        help="At most this many runs of one optimizer trained together as one batched ensemble "
+        "[default: 150, so each optimizer's runs of the paper's grid or the sweep train "
+        "together].",
+    ),
+)
+"""``--workers`` and ``--batch-size``: how the runs of a grid spread over the machine."""
