@@ -27,6 +27,7 @@ import json
 import os
 import time
 
+from voicereward.files import write_json
 from voicereward.rl.dqn import DQNConfig, train
 from voicereward.rl.ensemble import train_ensemble
 from voicereward.rl.env import load_images
@@ -98,11 +99,9 @@ def main() -> None:
     report["load_average_after"] = load_average()
     for rate in ("runs_per_minute", "runs_per_cpu_minute"):
         report[f"speedup_{rate}"] = round(report["batched"][rate] / report["sequential"][rate], 2)
-    text = json.dumps(report, indent=2)
-    print(text)
+    print(json.dumps(report, indent=2))
     if args.out:
-        with open(args.out, "w") as handle:
-            handle.write(text + "\n")
+        write_json(args.out, report)
 
 
 if __name__ == "__main__":

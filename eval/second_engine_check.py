@@ -15,10 +15,7 @@ of a cached ``voicereward calibrate``). Result of 2026-12-16:
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
-from pathlib import Path
+from second_engine import EngineTimer, after_each_split, output_folder, progress  # beside
 
 from voicereward.reward import calibration, calibration_fit
 from voicereward.speech.asr.sphinx_engine import PocketSphinxEngine
@@ -27,38 +24,27 @@ EXTRA = "second_engine"
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="/tmp/second-engine", help="folder for the calibrators")
-    args = parser.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(__doc__.splitlines()[0], "/tmp/second-engine", "folder for the calibrators")
     sphinx = PocketSphinxEngine(vocabulary="dataset")
-    timing = {"seconds": 0.0, "clips": 0}
-    plain_run_split = calibration_fit.run_split
+    timer = EngineTimer("PocketSphinx grammar")
 
-    def run_split(feedback, phrases, voices, scratch, split, rotate=False, progress=None):
-        records = plain_run_split(feedback, phrases, voices, scratch, split, rotate, progress)
-        clips = calibration_fit.split_clips(scratch, split, len(voices))  # still on disk
+    def add_agreement(feedback, split, voices, clips, records) -> None:
         for clip, record in zip(clips, records, strict=True):
-            started = time.perf_counter()
-            text = sphinx.transcribe(str(clip.path)).text
-            timing["seconds"] += time.perf_counter() - started
-            timing["clips"] += 1
+            text = timer(sphinx.transcribe, str(clip.path)).text
             if record["signals"] is None:
                 continue
             agree = 0.0
             if text and record["score"]:
                 agree = 1.0 if feedback.sentiment.score(text) * record["score"] > 0 else -1.0
             record["signals"] = {**record["signals"], EXTRA: agree}
-        return records
 
-    calibration_fit.run_split = run_split
+    after_each_split(add_agreement)
     for signals in (calibration.SIGNALS, calibration.SIGNALS + (EXTRA,)):
         # the fit and the Calibrator read these module names
         calibration_fit.SIGNALS = calibration.SIGNALS = signals
         meta = calibration_fit.fit(
             out / f"calibrator-{len(signals)}-signals.json",
-            progress=lambda line: print(line, file=sys.stderr),
+            progress=progress,
         )
         print(f"{len(signals)} signals: ECE {meta['ece']}")
         for group, conditions in meta["by_condition"].items():
@@ -69,8 +55,7 @@ def main() -> None:
                     f"wrong {gated['wrong_sign_rate']:.1%}; strict: coverage "
                     f"{strict['coverage']:.1%} wrong {strict['wrong_sign_rate']:.1%}"
                 )
-    per_clip = timing["seconds"] / max(timing["clips"], 1) * 1000
-    print(f"PocketSphinx grammar: {per_clip:.1f} ms per clip over {timing['clips']} clips")
+    print(timer.summary(decimals=1))
 
 
 if __name__ == "__main__":

@@ -22,11 +22,9 @@ cores, most of it base). Result of 2026-12-17: ``eval/results/calibration/README
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
 from collections import defaultdict
-from pathlib import Path
+
+from second_engine import EngineTimer, after_each_split, output_folder, progress  # beside
 
 from voicereward.reward import calibration, calibration_fit
 from voicereward.speech.asr import load_engine
@@ -37,38 +35,30 @@ HELD_OUT_FAMILY = ("piper:joe",)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="/tmp/second-opinion", help="folder for outputs")
-    args = parser.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(__doc__.splitlines()[0], "/tmp/second-opinion", "folder for outputs")
     base = calibration_fit.CachedTranscriber(
         load_engine("whisper", model="base", window_seconds=20.0), out / "base-transcripts.json"
     )
-    timing = {"seconds": 0.0, "clips": 0}
+    timer = EngineTimer("Whisper base")
     records: list[dict] = []
-    plain_run_split = calibration_fit.run_split
 
-    def run_split(feedback, phrases, voices, scratch, split, rotate=False, progress=None):
-        split_records = plain_run_split(feedback, phrases, voices, scratch, split, rotate, progress)
-        clips = calibration_fit.split_clips(scratch, split, len(voices))  # still on disk
+    def hear(path: str):  # timed with the file's decoding, as the README's figures were
+        return base.transcribe(load_audio(path), SAMPLE_RATE)
+
+    def add_second_opinion(feedback, split, voices, clips, split_records) -> None:
         wanted = split == "test" or tuple(voices) == (calibration_fit.SEEN_NEURAL_VOICE,)
         for clip, record in zip(clips, split_records, strict=True):
             record["second_text"] = record["second_score"] = None
             if split == "fit" or not wanted or not record["heard"]:
                 continue
-            started = time.perf_counter()
-            text = base.transcribe(load_audio(str(clip.path)), SAMPLE_RATE).text
-            timing["seconds"] += time.perf_counter() - started
-            timing["clips"] += 1
+            text = timer(hear, str(clip.path)).text
             record["second_text"] = text
             record["second_score"] = feedback.sentiment.score(text) if text.strip() else 0.0
         base.save()
         records.extend(split_records)
-        return split_records
 
-    calibration_fit.run_split = run_split
-    calibration_fit.fit(out / "calibrator.json", progress=lambda line: print(line, file=sys.stderr))
+    after_each_split(add_second_opinion)
+    calibration_fit.fit(out / "calibrator.json", progress=progress)
     model = calibration.Calibrator.load(out / "calibrator.json")
     threshold = model.min_confidence
     for r in records:
@@ -125,8 +115,7 @@ def main() -> None:
                 f"{sum(r['wrong'] for r in same_sign)}), same text {len(same_text)} (wrong "
                 f"{sum(r['wrong'] for r in same_text)})"
             )
-    per_clip = timing["seconds"] / max(timing["clips"], 1) * 1000
-    print(f"Whisper base: {per_clip:.0f} ms per clip over {timing['clips']} clips")
+    print(timer.summary())
 
 
 if __name__ == "__main__":

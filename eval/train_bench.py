@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from voicereward.files import write_json
 from voicereward.rl.dqn import DQNConfig, is_converged, train
 from voicereward.rl.env import ENV_ID, TableTaskConfig, load_images, optimal_action
 from voicereward.rl.images import STATES, ImageBank
@@ -172,11 +173,9 @@ def main() -> None:
                 "value": round(bound / ours_time, 1),
                 "is_lower_bound": sb3_time is None,
             }
-    text = json.dumps(report, indent=2)
-    print(text)
+    print(json.dumps(report, indent=2))
     if args.out:
-        with open(args.out, "w") as handle:
-            handle.write(text + "\n")
+        write_json(args.out, report)
 
 
 if __name__ == "__main__":

@@ -1,23 +1,11 @@
-"""voicereward.speech.asr.text: the normalisation behind "exact match", and word error rate."""
+"""voicereward.speech.asr.text: the normalisation behind "exact match", and word error rate.
+
+Its normaliser is the project's one (voicereward.text.normalize): its cases are in test_text.py.
+"""
 
 import pytest
 
 from voicereward.speech.asr.text import normalize_text, word_error_rate, word_errors
-
-
-@pytest.mark.parametrize(
-    ("raw", "normal"),
-    [
-        ("Well done!", "well done"),
-        ("  No, that's   wrong. ", "no that is wrong"),
-        ("That\u2019s it", "that is it"),
-        ("Re-do it", "re do it"),
-        ("'Quoted'", "quoted"),
-        ("", ""),
-    ],
-)
-def test_normalize_text(raw, normal):
-    assert normalize_text(raw) == normal
 
 
 def test_contractions_and_fillers_do_not_count():

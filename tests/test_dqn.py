@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from rl_helpers import rendered_task
 
 from voicereward.errors import UserError
 from voicereward.rl.dqn import (
@@ -18,13 +19,11 @@ from voicereward.rl.dqn import (
     save_checkpoint,
     train,
 )
-from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
 from voicereward.rl.feedback import OracleTrainer
 from voicereward.rl.fused_adadelta import FusedAdadelta
 
 # The "easy image setting": one clean canonical view per state (like SB3's identity env).
-EASY = TableTaskConfig(images=ImageConfig(train_per_class=4, test_per_class=4, nuisance=0.0))
-EASY_IMAGES = load_images(EASY.images)
+EASY, EASY_IMAGES = rendered_task(4, 4, nuisance=0.0)
 
 
 def easy(**changes) -> DQNConfig:

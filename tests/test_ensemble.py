@@ -6,6 +6,7 @@ from collections import namedtuple
 import numpy as np
 import pytest
 import torch
+from rl_helpers import rendered_task
 
 from voicereward.errors import UserError
 from voicereward.rl.dqn import OPTIMIZERS, DQNConfig, QNetwork, train
@@ -16,12 +17,10 @@ from voicereward.rl.ensemble import (
     check_compatible,
     train_ensemble,
 )
-from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
 from voicereward.rl.feedback import TextTrainer
 
 # Small rendered banks with nuisance, so runs differ in which images they draw.
-TASK = TableTaskConfig(images=ImageConfig(train_per_class=12, test_per_class=8, nuisance=0.5))
-IMAGES = load_images(TASK.images)
+TASK, IMAGES = rendered_task(12, 8, nuisance=0.5)
 
 Phrase = namedtuple("Phrase", "text label")
 PHRASES = [Phrase("good", 1), Phrase("very good", 1), Phrase("bad", -1), Phrase("so bad", -1)]

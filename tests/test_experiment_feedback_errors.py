@@ -72,3 +72,15 @@ def test_a_partly_run_comparison_reports_the_trainers_not_run_yet(tmp_path, monk
     }
     text = write_feedback_errors_report(records, tmp_path / "out", {}, missing=2).read_text()
     assert "**not run yet**: voice, 10 dB" in text and "(**2 missing**)" in text
+
+
+def test_the_report_of_an_empty_store_is_written_not_a_crash(tmp_path):
+    """``experiment feedback-errors --report-only`` before any run: nothing stored yet."""
+    with ResultStore(tmp_path / "runs.sqlite") as store:
+        records, computed = run_feedback_errors(
+            store, TINY, CONDITIONS, runs=2, episodes=8, optimizers=("adam",), compute=False
+        )
+    assert computed == 0 and all(not runs for runs in records.values())
+    report = write_feedback_errors_report(records, tmp_path / "out", {}, missing=6)
+    assert "**not run yet**" in report.read_text()
+    assert (tmp_path / "out" / "conditions.png").is_file()

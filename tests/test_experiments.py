@@ -1,14 +1,17 @@
 """The experiment grid: planning, run keys, the store, resume after kill -9, report, CLI, Ray."""
 
+import dataclasses
 import json
 import math
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -158,6 +161,25 @@ def test_the_store_keeps_runs_across_connections_and_never_overwrites(tmp_path):
         assert a.converged and a.seed == 0
         np.testing.assert_array_equal(a.episode_losses, record().episode_losses)
         assert [r.key for r in store.get(["b", "a"])] == ["b", "a"]
+
+
+def test_the_store_has_a_column_per_record_field_and_reads_the_committed_database(tmp_path):
+    with ResultStore(tmp_path / "new.sqlite") as store:
+        store.add(record())
+    with sqlite3.connect(tmp_path / "new.sqlite") as connection:
+        columns = [row[1] for row in connection.execute("PRAGMA table_info(runs)")]
+    assert columns == [field.name for field in dataclasses.fields(RunRecord)]
+    # a database written before: its runs read back as the run files committed beside it
+    committed = Path(__file__).parents[1] / "eval" / "results" / "runs3-episodes2000"
+    shutil.copy(committed / "runs.sqlite", tmp_path / "old.sqlite")  # opening it writes a WAL
+    with ResultStore(tmp_path / "old.sqlite") as store:
+        stored = {r.key: r for r in store.get(sorted(store.keys()))}
+    files = [json.loads(path.read_text()) for path in sorted((committed / "runs").glob("*.json"))]
+    assert len(files) == len(stored) == 30
+    for run in files:
+        assert json.loads(json.dumps(stored[run["key"]].to_json())) == run
+        losses = stored[run["key"]].episode_losses
+        assert losses.dtype == np.float32 and len(losses) == run["episodes"]
 
 
 def test_experiment_results_are_the_runs_of_dqn_train_and_are_reused(tmp_path):

@@ -1,9 +1,8 @@
 """Feedback schedules and simulated trainers (with fake language functions)."""
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
+from rl_helpers import PHRASES, SCORES
 
 from voicereward.errors import UserError
 from voicereward.reward.pipeline import Feedback
@@ -15,16 +14,6 @@ from voicereward.rl.feedback import (
     VoiceTrainer,
     make_trainer,
 )
-
-
-@dataclass(frozen=True)
-class FakePhrase:
-    text: str
-    label: int
-
-
-PHRASES = [FakePhrase("well done", 1), FakePhrase("fine", 1), FakePhrase("try again", -1)]
-SCORES = {"well done": 0.8, "fine": 0.6, "try again": -0.5}
 
 
 def test_no_schedule_gives_no_feedback():

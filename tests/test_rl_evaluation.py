@@ -2,10 +2,10 @@
 
 import numpy as np
 import torch
+from rl_helpers import rendered_task
 
 from voicereward.rl import dqn, ensemble, evaluation
 from voicereward.rl.dqn import NetworkConfig, QNetwork
-from voicereward.rl.env import ImageConfig, TableTaskConfig, load_images
 from voicereward.rl.evaluation import (
     accuracy_of_actions,
     greedy_actions,
@@ -15,8 +15,7 @@ from voicereward.rl.evaluation import (
 )
 from voicereward.rl.images import STATES
 
-TASK = TableTaskConfig(images=ImageConfig(train_per_class=2, test_per_class=3, nuisance=0.0))
-IMAGES = load_images(TASK.images)
+TASK, IMAGES = rendered_task(2, 3, nuisance=0.0)
 TINY = NetworkConfig(downsample=8, channels=(2, 2), hidden=4)
 
 

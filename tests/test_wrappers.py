@@ -1,12 +1,11 @@
 """VoiceFeedbackWrapper: feedback only on scheduled steps, None adds nothing, the record in
 info, counts; on the table task and on a classic-control environment (CartPole)."""
 
-from dataclasses import dataclass
-
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from rl_helpers import PHRASES, SCORES
 
 from voicereward.errors import UserError
 from voicereward.reward.pipeline import Feedback
@@ -22,16 +21,6 @@ from voicereward.rl.wrappers import (
 )
 
 SMALL = TableTaskConfig(images=ImageConfig(train_per_class=3, test_per_class=2))
-
-
-@dataclass(frozen=True)
-class FakePhrase:
-    text: str
-    label: int
-
-
-PHRASES = [FakePhrase("well done", 1), FakePhrase("nice", 1), FakePhrase("try again", -1)]
-SCORES = {"well done": 0.8, "nice": 0.6, "try again": -0.5}
 
 
 class Recorder:
@@ -141,7 +130,7 @@ def test_a_trainer_judges_with_the_callers_was_this_step_good():
     for _, info, _, _ in rows:
         if INFO_KEY in info:
             feedback = info[INFO_KEY]
-            good = feedback.transcript in ("well done", "nice")
+            good = feedback.transcript in ("well done", "fine")
             assert (
                 feedback.reward == SCORES[feedback.transcript]
                 and feedback.sentiment_model == "fake"

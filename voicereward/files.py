@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import tempfile
 from collections.abc import Iterable
@@ -31,6 +32,11 @@ def write_atomic(path: str | os.PathLike, data: str | bytes) -> Path:
         raise
     fsync_directory(target.parent)
     return target
+
+
+def write_json(path: str | os.PathLike, value: object, indent: int = 2) -> Path:
+    """:func:`write_atomic` of ``value`` as indented JSON with a final newline."""
+    return write_atomic(path, json.dumps(value, indent=indent) + "\n")
 
 
 def fsync_directory(folder: str | os.PathLike) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from voicereward.cli.options import echo_json, friendly_errors, json_option
+from voicereward.cli import options as opt
 
 
 @click.group()
@@ -13,11 +13,8 @@ def dataset() -> None:
 
 
 @dataset.command("build")
-@click.option(
-    "--out",
-    type=click.Path(dir_okay=False),
-    default=None,
-    help="Where to write the CSV (default: the package's corpora/feedback_phrases.csv).",
+@opt.file_option(
+    "--out", help="Where to write the CSV (default: the package's corpora/feedback_phrases.csv)."
 )
 @click.option(
     "--huliu",
@@ -29,7 +26,7 @@ def dataset() -> None:
 @click.option(
     "--afinn", type=click.Path(), default=None, help="AFINN file (default: AFINN-en-165)."
 )
-@friendly_errors
+@opt.friendly_errors
 def dataset_build(out: str | None, huliu: str | None, afinn: str | None) -> None:
     """Rebuild the dataset from the lexicons and the classroom list, deterministically."""
     from collections import Counter
@@ -45,14 +42,11 @@ def dataset_build(out: str | None, huliu: str | None, afinn: str | None) -> None
 
 
 @dataset.command("show")
-@json_option("Print a JSON list of rows instead.")
-@click.option(
-    "--path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    help="Dataset CSV to show (default: the committed corpora/feedback_phrases.csv).",
+@opt.json_option("Print a JSON list of rows instead.")
+@opt.file_option(
+    "--path", help="Dataset CSV to show (default: the committed corpora/feedback_phrases.csv)."
 )
-@friendly_errors
+@opt.friendly_errors
 def dataset_show(as_json: bool, path: str | None) -> None:
     """Show the dataset as a table with counts per source and label."""
     from collections import Counter
@@ -62,7 +56,7 @@ def dataset_show(as_json: bool, path: str | None) -> None:
 
     phrases = corpora.load_dataset(path)
     if as_json:
-        echo_json([asdict(p) for p in phrases], indent=1)
+        opt.echo_json([asdict(p) for p in phrases], indent=1)
         return
     click.echo(f"{'id':<7} {'label':>5}  {'source':<9} {'score':>5}  {'rule':<20} text")
     for p in phrases:

@@ -8,25 +8,12 @@ import sys
 
 import click
 
-from voicereward.cli.options import (
-    asr_option,
-    echo_json,
-    engine_options,
-    friendly_errors,
-    gate,
-    gate_option,
-    json_option,
-    model_options,
-    sentiment_option,
-    snap_option,
-)
+from voicereward.cli import options as opt
 
 
 @click.command("eval")
-@click.option(
+@opt.file_option(
     "--manifest",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="CSV of your own recordings (columns path,text,label,voice,condition; paths "
     "relative to the CSV). Default: speak the dataset with synthesized voices.",
 )
@@ -44,31 +31,21 @@ from voicereward.cli.options import (
     show_default=True,
     help="Noise conditions of the synthesized set: 'clean' or an SNR in dB (repeatable).",
 )
-@asr_option
-@model_options
-@snap_option
-@sentiment_option
-@gate_option
+@opt.speech_options
+@opt.sentiment_option
+@opt.gate_option
 @click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
-@json_option("Print the figures as JSON.")
+@opt.json_option("Print the figures as JSON.")
 @click.option("--mistakes", is_flag=True, help="Also list every clip the pipeline got wrong.")
-@click.option(
-    "--plots",
-    "plots_dir",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Write risk_coverage.png and reliability.png into this folder.",
+@opt.folder_option(
+    "--plots", "plots_dir", help="Write risk_coverage.png and reliability.png into this folder."
 )
-@friendly_errors
+@opt.friendly_errors
 def eval_command(
     manifest: str | None,
     voices: str | None,
     snrs: tuple[str, ...],
-    asr_engine: str,
-    model: str | None,
-    lang: str | None,
-    vocabulary: str | None,
-    snap_vocabulary: float | None,
+    speech: opt.Speech,
     sentiment_model: str | None,
     min_confidence: str | None,
     runs: int,
@@ -91,10 +68,10 @@ def eval_command(
     # a bad manifest fails before the models take seconds to load
     clips = evaluation.read_manifest(manifest) if manifest else None
     feedback = VoiceFeedback(
-        asr_engine,
+        speech.asr_engine,
         sentiment_model,
-        asr_options=engine_options(asr_engine, snap_vocabulary, model, lang, vocabulary),
-        **gate(min_confidence),
+        asr_options=speech.engine_options(),
+        **opt.gate(min_confidence),
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
         if clips is None:
@@ -109,7 +86,7 @@ def eval_command(
         for path in evaluation.write_plots(result, plots_dir):
             click.echo(f"wrote {path}", err=True)
     if as_json:
-        echo_json(result, indent=1)
+        opt.echo_json(result, indent=1)
     else:
         click.echo(evaluation.format_report(result))
         for m in result.get("mistakes", []):
@@ -120,24 +97,20 @@ def eval_command(
 
 
 @click.command("calibrate")
-@click.option(
+@opt.file_option(
     "--out",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="Where to write the calibrator JSON (default: the package's "
     "voicereward/data/calibrator.json).",
 )
-@click.option(
+@opt.folder_option(
     "--results",
     "results_dir",
-    type=click.Path(file_okay=False),
     default="eval/results/calibration",
-    show_default=True,
     help="Folder for report.json, reliability.png and risk_coverage.png.",
 )
-@sentiment_option
+@opt.sentiment_option
 @click.option("--no-cache", is_flag=True, help="Transcribe every clip again.")
-@friendly_errors
+@opt.friendly_errors
 def calibrate_command(
     out: str | None, results_dir: str, sentiment_model: str | None, no_cache: bool
 ) -> None:

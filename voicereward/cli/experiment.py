@@ -10,31 +10,15 @@ from __future__ import annotations
 
 import click
 
-from voicereward.cli.options import (
-    FEEDBACK_SCHEDULES,
-    comma_list,
-    echo_json,
-    episodes_option,
-    eval_split_option,
-    friendly_errors,
-    image_count_options,
-    image_folder_option,
-    json_option,
-    optimizers_option,
-    parallel_options,
-    probability_or,
-    report_folder_option,
-    report_only_option,
-    runs_option,
-    task_options,
-    threshold_option,
-    trainer_option,
-)
+from voicereward.cli import options as opt
+
+FEEDBACK_ERRORS_GRID = ("runs", "episodes", "optimizers", "eval_split", "workers", "batch_size")
+"""The options of ``feedback-errors`` that run_feedback_errors takes as they are, by name."""
 
 
 def _trainer_gate(value: str | None) -> float | str | None:
     """The experiment's ``--min-confidence``: none given is no gate (the committed grids)."""
-    return None if value is None else probability_or(value, "calibrated")
+    return None if value is None else opt.probability_or(value, "calibrated")
 
 
 def _load_average() -> str:
@@ -66,23 +50,23 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
 
 
 @click.group("experiment", invoke_without_command=True)
-@runs_option()
-@episodes_option
-@optimizers_option()
+@opt.runs_option()
+@opt.episodes_option
+@opt.optimizers_option()
 @click.option(
     "--feedback",
     default=None,
-    callback=comma_list(FEEDBACK_SCHEDULES),
+    callback=opt.comma_list(opt.FEEDBACK_SCHEDULES),
     help="Comma-separated feedback schedules [default: none,consec,prdc; Prdc-VF only "
     "with sgd and adam, as in the paper].",
 )
-@trainer_option(
+@opt.trainer_option(
     "Who gives the feedback: voice (speech -> ASR -> sentiment, each clip computed once and "
     "cached), text (sentiment of the phrase text), oracle (exact +/-1)."
 )
-@image_folder_option("Real table images (one sub-folder per state) instead of rendered ones.")
-@task_options
-@eval_split_option(
+@opt.image_folder_option("Real table images (one sub-folder per state) instead of rendered ones.")
+@opt.task_options
+@opt.eval_split_option(
     "Images the convergence verdict is judged on: test (held-out) or train (the images the "
     "network trained on). Every run is judged on both and stores both."
 )
@@ -107,8 +91,8 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
     show_default=True,
     help="Adversarial trainer: flip the sign of this share of the feedbacks (drawn per run).",
 )
-@report_folder_option("experiment")
-@report_only_option
+@opt.report_folder_option("experiment")
+@opt.report_only_option
 @click.option(
     "--backend",
     type=click.Choice(["local", "ray"]),
@@ -120,10 +104,10 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
 @click.option(
     "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
 )
-@parallel_options
-@json_option("Print the settings as JSON; no progress.")
+@opt.parallel_options
+@opt.json_option("Print the settings as JSON; no progress.")
 @click.pass_context
-@friendly_errors
+@opt.friendly_errors
 def experiment_command(
     ctx: click.Context,
     runs: int,
@@ -239,7 +223,7 @@ def experiment_command(
     report = write_report(records, out_dir, context, missing=len(specs) - len(records))
     store.close()
     if as_json:
-        echo_json(settings_json(summarise(records)))
+        opt.echo_json(settings_json(summarise(records)))
         return
     for cell in summarise(records):
         low, high = cell.ci95
@@ -266,15 +250,15 @@ def experiment_command(
     show_default=True,
     help="Comma-separated nuisance levels of the rendered images.",
 )
-@runs_option(10, "Runs (seeds) per level and optimizer.")
-@episodes_option
-@optimizers_option()
-@image_count_options
-@threshold_option
-@report_folder_option("difficulty-sweep")
-@report_only_option
-@parallel_options
-@friendly_errors
+@opt.runs_option(10, "Runs (seeds) per level and optimizer.")
+@opt.episodes_option
+@opt.optimizers_option()
+@opt.image_count_options
+@opt.threshold_option
+@opt.report_folder_option("difficulty-sweep")
+@opt.report_only_option
+@opt.parallel_options
+@opt.friendly_errors
 def experiment_sweep_command(
     levels: str,
     runs: int,
@@ -338,24 +322,24 @@ def experiment_sweep_command(
 
 
 @experiment_command.command("feedback-errors")
-@runs_option()
-@episodes_option
-@optimizers_option("adam,sgd")
-@task_options
-@eval_split_option("Images the convergence verdict is judged on: test (held-out) or train.")
-@report_folder_option("feedback-errors", "Report folder.")
-@click.option(
+@opt.runs_option()
+@opt.episodes_option
+@opt.optimizers_option("adam,sgd")
+@opt.task_options
+@opt.eval_split_option("Images the convergence verdict is judged on: test (held-out) or train.")
+@opt.report_folder_option("feedback-errors", "Report folder.")
+@opt.file_option(
     "--store",
     "store_path",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="The SQLite store of finished runs [default: OUT/runs.sqlite]; give a paper-matched "
     "grid's store to reuse its baseline and clean-voice runs.",
 )
-@report_only_option
-@parallel_options
-@friendly_errors
+@opt.report_only_option
+@opt.parallel_options
+@click.pass_context
+@opt.friendly_errors
 def experiment_feedback_errors_command(
+    ctx: click.Context,
     runs: int,
     episodes: int,
     optimizers: list[str],
@@ -390,12 +374,7 @@ def experiment_feedback_errors_command(
         records, trained = errors.run_feedback_errors(
             store,
             base,
-            runs=runs,
-            episodes=episodes,
-            optimizers=optimizers,
-            eval_split=eval_split,
-            workers=workers,
-            batch_size=batch_size,
+            **{name: ctx.params[name] for name in FEEDBACK_ERRORS_GRID},
             compute=not report_only,
             on_condition=None if report_only else on_condition,
         )

@@ -6,16 +6,7 @@ from __future__ import annotations
 
 import click
 
-from voicereward.cli.options import (
-    asr_option,
-    engine_options,
-    friendly_errors,
-    image_folder_option,
-    optimizer_option,
-    seed_option,
-    sentiment_option,
-    snap_option,
-)
+from voicereward.cli import options as opt
 
 
 @click.command("live")
@@ -27,12 +18,10 @@ from voicereward.cli.options import (
     "need the random token of the printed address.",
 )
 @click.option("--port", default=8000, show_default=True, help="Port to serve on.")
-@click.option(
+@opt.folder_option(
     "--session",
     "session_dir",
-    type=click.Path(file_okay=False),
     default="live-session",
-    show_default=True,
     help="Session folder: every feedback and the training state are saved here; an "
     "existing session folder is resumed.",
 )
@@ -43,12 +32,12 @@ from voicereward.cli.options import (
     help="Feedbacks the session asks for, one per episode from the start (Consec-VF) "
     "[new session: 100].",
 )
-@optimizer_option(None, "Optimizer of the Q-network [new session: adam].")
-@seed_option("Seed of network, env and exploration [0].", default=None)
+@opt.optimizer_option(None, "Optimizer of the Q-network [new session: adam].")
+@opt.seed_option("Seed of network, env and exploration [0].", default=None)
 @click.option(
     "--episodes", type=click.IntRange(min=1), default=None, help="Training episodes [20000]."
 )
-@image_folder_option(
+@opt.image_folder_option(
     "Real table images, one sub-folder per state, instead of rendered ones (new session)."
 )
 @click.option(
@@ -59,10 +48,10 @@ from voicereward.cli.options import (
     help="How long a step waits for feedback before going on without it (0: until "
     "feedback or skip).",
 )
-@asr_option
-@snap_option
-@sentiment_option
-@friendly_errors
+@opt.asr_option
+@opt.snap_option
+@opt.sentiment_option
+@opt.friendly_errors
 def live_command(
     host: str,
     port: int,
@@ -105,7 +94,7 @@ def live_command(
     resolve_config(SessionRecord(session_dir).load_config(), overrides)
     click.echo("loading the speech and sentiment models...", err=True)
     listener = VoiceFeedback(
-        asr_engine, sentiment_model, asr_options=engine_options(asr_engine, snap_vocabulary)
+        asr_engine, sentiment_model, asr_options=opt.engine_options(asr_engine, snap_vocabulary)
     )
     session = LiveSession(session_dir, listener, overrides, LiveOptions(wait_seconds=wait_seconds))
     counters = session.counters

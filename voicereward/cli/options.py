@@ -4,8 +4,10 @@
 - option decorators: one option, or a fixed run of options in help order (click lists options
   in the order a command's decorators stand, top to bottom). Where commands word an option's
   help differently, a factory takes the help text: the name, type and default stay one
-  definition and every ``--help`` reads as before;
-- the speech options' parsing into the library's engine and gate options.
+  definition and every ``--help`` reads as before (:func:`file_option` and
+  :func:`folder_option` for every path option that names a file or a folder);
+- the speech options: :func:`speech_options` hands the engine flags to a command as one
+  :class:`Speech`, parsed into the library's engine options where the command asks; the gate.
 
 An option used by one command only stays with that command. Nothing here imports torch or a
 model: ``voicereward --help`` must stay instant.
@@ -13,6 +15,7 @@ model: ``voicereward --help`` must stay instant.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import sys
@@ -62,6 +65,22 @@ def option_group(*decorators):
 def json_option(help: str):
     """``--json``: the command prints JSON instead of text (what JSON, ``help`` says)."""
     return click.option("--json", "as_json", is_flag=True, help=help)
+
+
+def file_option(*names: str, help: str):
+    """An optional path that must not be a folder: a file to read, or to write (``--out``)."""
+    return click.option(*names, type=click.Path(dir_okay=False), default=None, help=help)
+
+
+def folder_option(*names: str, help: str, default: str | None = None, required: bool = False):
+    """A path that must not be a file: a folder to read or write; a ``default`` is shown.
+    A ``required`` one takes no default (click would take an explicit None as given)."""
+    folder = click.Path(file_okay=False)
+    if required:
+        return click.option(*names, type=folder, required=True, help=help)
+    return click.option(
+        *names, type=folder, default=default, show_default=default is not None, help=help
+    )
 
 
 class SeedType(click.ParamType):
@@ -223,6 +242,36 @@ def engine_options(
     return options
 
 
+@dataclasses.dataclass(frozen=True)
+class Speech:
+    """The flags of :func:`speech_options` as given. :meth:`engine_options` checks them where
+    the command calls it, so that a command's errors come in the order they always did."""
+
+    asr_engine: str
+    model: str | None
+    lang: str | None
+    vocabulary: str | None
+    snap_vocabulary: float | None
+
+    def engine_options(self) -> dict:
+        """The library's engine options (:func:`engine_options`)."""
+        return engine_options(
+            self.asr_engine, self.snap_vocabulary, self.model, self.lang, self.vocabulary
+        )
+
+
+def speech_options(command):
+    """``--asr``, ``--model``, ``--lang``, ``--vocabulary`` and ``--snap-vocabulary`` in this
+    order, handed to ``command`` as one keyword argument ``speech``, a :class:`Speech`."""
+
+    @functools.wraps(command)
+    def wrapper(*args, asr_engine, model, lang, vocabulary, snap_vocabulary, **kwargs):
+        speech = Speech(asr_engine, model, lang, vocabulary, snap_vocabulary)
+        return command(*args, speech=speech, **kwargs)
+
+    return option_group(asr_option, model_options, snap_option)(wrapper)
+
+
 def gate(min_confidence: str | None) -> dict:
     """VoiceFeedback's gate options for ``--min-confidence`` (nothing given: its default)."""
     if min_confidence is None:
@@ -345,9 +394,7 @@ RESUMABLE = "Report folder; its runs.sqlite stores every finished run (rerun to 
 
 def report_folder_option(default: str, help: str = RESUMABLE):
     """``--out``: the report folder of an experiment command."""
-    return click.option(
-        "--out", type=click.Path(file_okay=False), default=default, show_default=True, help=help
-    )
+    return folder_option("--out", default=default, help=help)
 
 
 report_only_option = click.option(

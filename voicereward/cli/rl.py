@@ -5,29 +5,17 @@ from __future__ import annotations
 
 import click
 
-from voicereward.cli.options import (
-    FEEDBACK_SCHEDULES,
-    echo_json,
-    friendly_errors,
-    image_count_options,
-    image_folder_option,
-    json_option,
-    nuisance_option,
-    optimizer_option,
-    seed_option,
-    trainer_option,
-)
+from voicereward.cli import options as opt
 
 
 @click.command("images")
-@click.option(
+@opt.folder_option(
     "--out",
     required=True,
-    type=click.Path(file_okay=False),
     help="Folder to write <state>/<state>_NNNN.png and contact_sheet.png into.",
 )
 @click.option("--per-class", default=20, show_default=True, help="Images to render per state.")
-@seed_option("Seed that fixes the rendered images.")
+@opt.seed_option("Seed that fixes the rendered images.")
 @click.option(
     "--split",
     type=click.Choice(["train", "test"]),
@@ -35,11 +23,11 @@ from voicereward.cli.options import (
     show_default=True,
     help="Which split of the seed to render (the two never share an image).",
 )
-@nuisance_option("Nuisance variation, 0 (clean) to 1 (heavy); default: the environment's.")
+@opt.nuisance_option("Nuisance variation, 0 (clean) to 1 (heavy); default: the environment's.")
 @click.option(
     "--sheet-columns", default=8, show_default=True, help="Images per state on the contact sheet."
 )
-@friendly_errors
+@opt.friendly_errors
 def images_command(
     out: str, per_class: int, seed: int, split: str, nuisance: float | None, sheet_columns: int
 ) -> None:
@@ -60,39 +48,34 @@ def images_command(
 @click.command("train")
 @click.option(
     "--feedback",
-    type=click.Choice(list(FEEDBACK_SCHEDULES)),
+    type=click.Choice(list(opt.FEEDBACK_SCHEDULES)),
     default="none",
     show_default=True,
     help="Feedback schedule: none (baseline DQN), consec (Consec-VF), prdc (Prdc-VF).",
 )
-@optimizer_option(
+@opt.optimizer_option(
     "adam", "Optimizer of the Q-network (learning rate 0.001 for all, as in Table 3)."
 )
 @click.option("--episodes", default=20_000, show_default=True, help="Training episodes.")
-@seed_option("Seed of network, env and trainer.")
-@trainer_option(
+@opt.seed_option("Seed of network, env and trainer.")
+@opt.trainer_option(
     "Who gives the feedback: voice (speech -> ASR -> sentiment), text (sentiment of the phrase "
     "text), oracle (exact +/-1)."
 )
-@image_folder_option(
+@opt.image_folder_option(
     "Train on real images from this folder (one sub-folder per state) instead of rendered ones."
 )
-@nuisance_option("Nuisance variation of rendered images, 0 (clean) to 1 (heavy).")
-@image_count_options
+@opt.nuisance_option("Nuisance variation of rendered images, 0 (clean) to 1 (heavy).")
+@opt.image_count_options
 @click.option(
     "--eval-every",
     default=0,
     show_default=True,
     help="Also evaluate the greedy policy every N episodes (0: only at the end).",
 )
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Output folder [default: runs/<feedback>-<optimizer>-seed<seed>].",
-)
-@json_option("Print the JSON summary; no progress bar.")
-@friendly_errors
+@opt.folder_option("--out", help="Output folder [default: runs/<feedback>-<optimizer>-seed<seed>].")
+@opt.json_option("Print the JSON summary; no progress bar.")
+@opt.friendly_errors
 def train_command(
     feedback: str,
     optimizer: str,
@@ -137,7 +120,7 @@ def train_command(
     paths = save_run(result, out_dir)
     summary = json.loads(paths["summary"].read_text())
     if as_json:
-        echo_json(summary)
+        opt.echo_json(summary)
         return
     verdict = "converged" if result.converged else "not converged"
     click.echo(

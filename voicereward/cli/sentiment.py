@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from voicereward.cli.options import echo_json, friendly_errors, json_option, seed_option
+from voicereward.cli import options as opt
 from voicereward.language import llm_prompts  # light: the prompt file, no model
 from voicereward.language.training import prompts as llm_prompt_training  # light: defaults
 
@@ -25,14 +25,12 @@ def sentiment() -> None:
     help="student: the default model (MiniLM's top layers fine-tuned on generated feedback, "
     "with the committed teacher labels); minilm: the earlier frozen-encoder head.",
 )
-@click.option(
+@opt.file_option(
     "--out",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="Where to write the weights (.safetensors; metadata beside it as .json). Default: the "
     "package's voicereward/data/sentiment_student.safetensors (or sentiment_head.safetensors).",
 )
-@seed_option(
+@opt.seed_option(
     "Seed of the generated training set (minilm: also of the fit; the student's three "
     "fine-tunes have their own fixed seeds, whose weights are averaged)."
 )
@@ -48,7 +46,7 @@ def sentiment() -> None:
     help="student only: first label the generated texts missing from "
     "corpora/student_teacher_labels.csv with the 'llm' backend (needs the llm extra; slow).",
 )
-@friendly_errors
+@opt.friendly_errors
 def sentiment_train_command(
     which: str, out: str | None, seed: int, signals: str | None, label_with_teacher: bool
 ) -> None:
@@ -86,14 +84,12 @@ def sentiment_train_command(
 
 
 @sentiment.command("llm-prompts")
-@click.option(
+@opt.file_option(
     "--out",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="Where to write the prompt file. Default: the package's "
     "voicereward/data/llm_prompts.json.",
 )
-@seed_option(
+@opt.seed_option(
     "Seed of the first prompt's draw (the next prompts' and the fit sample's follow it).",
     default=llm_prompt_training.PROMPT_SEED,
 )
@@ -112,7 +108,7 @@ def sentiment_train_command(
     help="Generated examples nearest each text to read with it (0: none, as in the committed "
     "file). Read such a file with load_sentiment('llm', prompt_file=FILE).",
 )
-@friendly_errors
+@opt.friendly_errors
 def sentiment_llm_prompts_command(out: str | None, seed: int, sets: int, retrieved: int) -> None:
     """Rebuild the llm backend's many-shot prompts and label offsets (Gemma 3 270M; needs the
     llm extra; minutes on 2 cores). The defaults rebuild the committed file."""
@@ -139,8 +135,8 @@ def sentiment_llm_prompts_command(out: str | None, seed: int, sets: int, retriev
     "few-shot, needs the llm extra; llm:smollm2-135m for SmolLM2), vader, or a Hugging Face "
     "sequence-classification checkpoint path or hub id.",
 )
-@json_option("One JSON object per line.")
-@friendly_errors
+@opt.json_option("One JSON object per line.")
+@opt.friendly_errors
 def sentiment_score_command(texts: tuple[str, ...], model: str | None, as_json: bool) -> None:
     """Score each TEXT in [-1, 1] (one batched pass)."""
     from voicereward.language import load_sentiment
@@ -148,6 +144,6 @@ def sentiment_score_command(texts: tuple[str, ...], model: str | None, as_json: 
     scorer = load_sentiment(model)
     for text, score in zip(texts, scorer.score_batch(list(texts)), strict=True):
         if as_json:
-            echo_json({"text": text, "score": score, "model": scorer.name})
+            opt.echo_json({"text": text, "score": score, "model": scorer.name})
         else:
             click.echo(f"{score:+.3f}\t{text}")

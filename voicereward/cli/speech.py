@@ -11,21 +11,7 @@ import sys
 
 import click
 
-from voicereward.cli.options import (
-    EXIT_CODES,
-    asr_option,
-    echo_json,
-    engine_options,
-    friendly_errors,
-    gate,
-    gate_option,
-    json_option,
-    model_options,
-    not_a_file,
-    seed_option,
-    sentiment_option,
-    snap_option,
-)
+from voicereward.cli import options as opt
 from voicereward.errors import UserError
 
 
@@ -34,7 +20,7 @@ def _split_list(value: str) -> list[str]:
 
 
 @click.command("synth")
-@click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@opt.folder_option("--out", required=True, help="Output folder.")
 @click.option(
     "--voices",
     default=None,
@@ -50,7 +36,7 @@ def _split_list(value: str) -> list[str]:
 )
 @click.option("--rate", default=175, show_default=True, help="Speaking rate, words per minute.")
 @click.option("--pitch", default=50, show_default=True, help="Base pitch, 0-100.")
-@seed_option("Seed of the added noise.")
+@opt.seed_option("Seed of the added noise.")
 @click.option(
     "--dataset",
     "dataset_path",
@@ -58,7 +44,7 @@ def _split_list(value: str) -> list[str]:
     type=click.Path(exists=True, dir_okay=False),
     help="Phrase CSV to speak (default: the 100-phrase dataset).",
 )
-@friendly_errors
+@opt.friendly_errors
 def synth_command(
     out: str,
     voices: str | None,
@@ -89,33 +75,22 @@ def synth_command(
     click.echo(f"wrote {manifest}")
 
 
-@click.command("transcribe", epilog=EXIT_CODES)
+@click.command("transcribe", epilog=opt.EXIT_CODES)
 @click.argument("files", nargs=-1, required=True, type=click.Path())
-@asr_option
-@model_options
-@snap_option
-@json_option("Print one JSON object per file.")
-@friendly_errors
-def transcribe_command(
-    files: tuple[str, ...],
-    asr_engine: str,
-    model: str | None,
-    lang: str | None,
-    vocabulary: str | None,
-    snap_vocabulary: float | None,
-    as_json: bool,
-) -> None:
+@opt.speech_options
+@opt.json_option("Print one JSON object per file.")
+@opt.friendly_errors
+def transcribe_command(files: tuple[str, ...], speech: opt.Speech, as_json: bool) -> None:
     """Transcribe audio FILES offline and print what was heard."""
     import dataclasses
 
     from voicereward.speech.asr import load_engine
     from voicereward.speech.audio import AudioError
 
-    options = engine_options(asr_engine, snap_vocabulary, model, lang, vocabulary)
-    recogniser = load_engine(asr_engine, **options)
+    recogniser = load_engine(speech.asr_engine, **speech.engine_options())
     status = 0
     for file in files:
-        if not_a_file(file):
+        if opt.not_a_file(file):
             status = 2
             continue
         try:
@@ -125,7 +100,7 @@ def transcribe_command(
             status = max(status, 1)
             continue
         if as_json:
-            echo_json({"file": file, **dataclasses.asdict(transcript)})
+            opt.echo_json({"file": file, **dataclasses.asdict(transcript)})
         else:
             shown = transcript.text or f"({transcript.reason})"
             click.echo(f"{file}\t{shown}")
@@ -133,23 +108,17 @@ def transcribe_command(
         sys.exit(status)
 
 
-@click.command("reward", epilog=EXIT_CODES)
+@click.command("reward", epilog=opt.EXIT_CODES)
 @click.argument("files", nargs=-1, required=True, type=click.Path())
-@asr_option
-@model_options
-@snap_option
-@sentiment_option
+@opt.speech_options
+@opt.sentiment_option
 @click.option("--scale", default=1.0, show_default=True, help="Multiplier on the score.")
-@gate_option
-@json_option("One JSON object per line.")
-@friendly_errors
+@opt.gate_option
+@opt.json_option("One JSON object per line.")
+@opt.friendly_errors
 def reward_command(
     files: tuple[str, ...],
-    asr_engine: str,
-    model: str | None,
-    lang: str | None,
-    vocabulary: str | None,
-    snap_vocabulary: float | None,
+    speech: opt.Speech,
     sentiment_model: str | None,
     scale: float,
     min_confidence: str | None,
@@ -159,22 +128,22 @@ def reward_command(
     from voicereward.reward.pipeline import VoiceFeedback
 
     feedback = VoiceFeedback(
-        asr_engine,
+        speech.asr_engine,
         sentiment_model,
         scale=scale,
-        asr_options=engine_options(asr_engine, snap_vocabulary, model, lang, vocabulary),
-        **gate(min_confidence),
+        asr_options=speech.engine_options(),
+        **opt.gate(min_confidence),
     )
     status = 0
     for path in files:
-        if not_a_file(path):
+        if opt.not_a_file(path):
             status = 2
             continue
         result = feedback(path)
         if result.reason is not None and result.reason.startswith("invalid audio"):
             status = max(status, 1)  # still printed: the reason says what is wrong
         if as_json:
-            echo_json({"path": path, "text": result.transcript, **result.to_dict()})
+            opt.echo_json({"path": path, "text": result.transcript, **result.to_dict()})
         else:
             value = "none" if result.reward is None else f"{result.reward:+.3f}"
             why = f"  ({result.reason})" if result.reason else ""

@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import zlib
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 from voicereward.errors import UserError
 from voicereward.experiments.fingerprint import PIPELINE_MODULES, code_fingerprint
 from voicereward.files import write_atomic
+from voicereward.resources import cache_dir
 
 log = logging.getLogger(__name__)
 
@@ -32,12 +32,9 @@ class ClipsNotCached(UserError):
 
 
 def clip_cache_dir() -> Path:
-    """Where precomputed pipeline outputs are cached: ``$VOICEREWARD_CACHE`` or
-    ``$XDG_CACHE_HOME/voicereward`` (default ``~/.cache/voicereward``), sub-folder ``clips``."""
-    root = os.environ.get("VOICEREWARD_CACHE") or (
-        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "voicereward"
-    )
-    return Path(root) / "clips"
+    """Where precomputed pipeline outputs are cached: the sub-folder ``clips`` of the cache
+    folder (:func:`voicereward.resources.cache_dir`)."""
+    return cache_dir() / "clips"
 
 
 def clip_values(

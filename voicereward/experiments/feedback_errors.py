@@ -191,7 +191,8 @@ def plot_conditions(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     optimizers = list(dict.fromkeys(row["optimizer"] for row in rows))
     figure, axes = plots.subplots(1, max(1, len(optimizers)), figsize=(11, 4.5), sharey=True)
     axes = [axes] if len(optimizers) <= 1 else list(axes)
-    for ax, optimizer in zip(axes, optimizers, strict=True):
+    # no rows (a report of an empty store): one empty panel, not a crash
+    for ax, optimizer in zip(axes[: len(optimizers)], optimizers, strict=True):
         group = [row for row in rows if row["optimizer"] == optimizer and row["runs"]]
         for index, row in enumerate(group):
             low, high = row["ci95"]
@@ -220,7 +221,8 @@ def plot_conditions(rows: Sequence[dict[str, Any]], path: Path) -> Path:
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("convergence rate (95% Wilson)")
-    axes[0].legend(loc="lower left", fontsize=8)
+    if optimizers:
+        axes[0].legend(loc="lower left", fontsize=8)
     return plots.save(figure, path)
 
 

@@ -11,6 +11,7 @@ different configurations have different keys, so one store can hold several grid
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sqlite3
 import time
@@ -22,21 +23,29 @@ import numpy as np
 
 from voicereward.rl.dqn import TrainResult
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS runs (
-    key TEXT PRIMARY KEY,
-    optimizer TEXT NOT NULL,
-    feedback TEXT NOT NULL,
-    trainer TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    episodes INTEGER NOT NULL,
-    converged INTEGER NOT NULL,
-    summary TEXT NOT NULL,
-    episode_losses BLOB NOT NULL,
-    code_fingerprint TEXT NOT NULL,
-    finished_at REAL NOT NULL
+_COLUMNS = {
+    "key": "TEXT PRIMARY KEY",
+    "optimizer": "TEXT NOT NULL",
+    "feedback": "TEXT NOT NULL",
+    "trainer": "TEXT NOT NULL",
+    "seed": "INTEGER NOT NULL",
+    "episodes": "INTEGER NOT NULL",
+    "converged": "INTEGER NOT NULL",
+    "summary": "TEXT NOT NULL",
+    "episode_losses": "BLOB NOT NULL",
+    "code_fingerprint": "TEXT NOT NULL",
+    "finished_at": "REAL NOT NULL",
+}
+"""The ``runs`` table's columns in their stored order, each with its SQL type: one per
+:class:`RunRecord` field, of the same name (:func:`_row` and :func:`_record` convert)."""
+
+_SCHEMA = (
+    "CREATE TABLE IF NOT EXISTS runs (\n"
+    + ",\n".join(f"    {name} {sql_type}" for name, sql_type in _COLUMNS.items())
+    + "\n)"
 )
-"""
+_INSERT = f"INSERT OR IGNORE INTO runs VALUES ({', '.join('?' * len(_COLUMNS))})"
+_SELECT = f"SELECT {', '.join(_COLUMNS)} FROM runs"
 
 
 @dataclass
@@ -117,33 +126,15 @@ class ResultStore:
         added = 0
         with self._transaction():
             for record in records:
-                cursor = self._connection.execute(
-                    "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    (
-                        record.key,
-                        record.optimizer,
-                        record.feedback,
-                        record.trainer,
-                        record.seed,
-                        record.episodes,
-                        int(record.converged),
-                        json.dumps(record.summary),
-                        record.episode_losses.astype(np.float32).tobytes(),
-                        record.code_fingerprint,
-                        time.time(),
-                    ),
-                )
+                stored = dataclasses.replace(record, finished_at=time.time())
+                cursor = self._connection.execute(_INSERT, _row(stored))
                 added += cursor.rowcount
         return added
 
     def get(self, keys: list[str]) -> list[RunRecord]:
         """The stored runs among ``keys``, in the order of ``keys`` (missing ones left out)."""
         wanted = set(keys)
-        rows = {
-            row[0]: row
-            for row in self._connection.execute("SELECT * FROM runs")
-            if row[0] in wanted
-        }
+        rows = {row[0]: row for row in self._connection.execute(_SELECT) if row[0] in wanted}
         return [_record(rows[key]) for key in keys if key in rows]
 
     def close(self) -> None:
@@ -174,18 +165,33 @@ class _Transaction:
         self.connection.execute("ROLLBACK" if exc_type else "COMMIT")
 
 
+def _losses_to_bytes(losses: np.ndarray) -> bytes:
+    return losses.astype(np.float32).tobytes()
+
+
+def _losses_from_bytes(blob: bytes) -> np.ndarray:
+    return np.frombuffer(blob, dtype=np.float32).copy()
+
+
+# How a field is written to its column and read back; the other fields are stored as they are.
+_TO_SQL = {"converged": int, "summary": json.dumps, "episode_losses": _losses_to_bytes}
+_FROM_SQL = {"converged": bool, "summary": json.loads, "episode_losses": _losses_from_bytes}
+
+
+def _unchanged(value: Any) -> Any:
+    return value
+
+
+def _row(record: RunRecord) -> tuple:
+    """A record as the ``runs`` table's row."""
+    return tuple(_TO_SQL.get(name, _unchanged)(getattr(record, name)) for name in _COLUMNS)
+
+
 def _record(row: tuple) -> RunRecord:
-    key, optimizer, feedback, trainer, seed, episodes, converged, summary, losses, code, at = row
+    """A ``runs`` row (columns as :data:`_SELECT` lists them) as its record."""
     return RunRecord(
-        key=key,
-        optimizer=optimizer,
-        feedback=feedback,
-        trainer=trainer,
-        seed=seed,
-        episodes=episodes,
-        converged=bool(converged),
-        summary=json.loads(summary),
-        episode_losses=np.frombuffer(losses, dtype=np.float32).copy(),
-        code_fingerprint=code,
-        finished_at=at,
+        **{
+            name: _FROM_SQL.get(name, _unchanged)(value)
+            for name, value in zip(_COLUMNS, row, strict=True)
+        }
     )
