@@ -28,6 +28,18 @@ def _load_average() -> str:
     return f"load average {average} at the end, {os.cpu_count()} cores"
 
 
+def _hyperparameters(learning_rates: dict[str, float] | None) -> str:
+    """The report's hyperparameter line: Table 3's, and any learning rate set instead."""
+    text = "Table 3 defaults of voicereward.rl.dqn.DQNConfig"
+    if not learning_rates:
+        return text
+    rates = ", ".join(
+        f"{'every optimizer' if name == '*' else name} {rate:g}"
+        for name, rate in learning_rates.items()
+    )
+    return f"{text}, except the learning rate: {rates}"
+
+
 def _trained(count: int, seconds: float) -> str:
     """The report's line on the runs this command trained."""
     return f"{count} in {seconds:.0f} s ({_load_average()})"
@@ -53,6 +65,7 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
 @opt.runs_option()
 @opt.episodes_option
 @opt.optimizers_option()
+@opt.learning_rate_option
 @click.option(
     "--feedback",
     default=None,
@@ -113,6 +126,7 @@ def experiment_command(
     runs: int,
     episodes: int,
     optimizers: list[str] | None,
+    learning_rates: dict[str, float] | None,
     feedback: list[str] | None,
     trainer: str,
     image_folder: str | None,
@@ -149,7 +163,7 @@ def experiment_command(
     from voicereward.experiments.report import settings_json, summarise, write_report
     from voicereward.experiments.store import ResultStore
 
-    specs = experiments.plan_grid(runs, episodes, optimizers, feedback, trainer)
+    specs = experiments.plan_grid(runs, episodes, optimizers, feedback, trainer, learning_rates)
     base = experiments.base_config(nuisance, image_folder, train_images, test_images, threshold)
     speech = {"snr_db": snr, "min_confidence": min_confidence, "flip_fraction": flip_fraction}
     kind = trainer if any(s.trainer != "none" for s in specs) else "oracle"
@@ -216,7 +230,7 @@ def experiment_command(
             f"{flip_fraction:.0%}"
         ),
         "runs trained by this command": how,
-        "hyperparameters": "Table 3 defaults of voicereward.rl.dqn.DQNConfig",
+        "hyperparameters": _hyperparameters(learning_rates),
         "threshold": base.convergence_threshold,
         "eval_split": eval_split,
     }
@@ -253,6 +267,7 @@ def experiment_command(
 @opt.runs_option(10, "Runs (seeds) per level and optimizer.")
 @opt.episodes_option
 @opt.optimizers_option()
+@opt.learning_rate_option
 @opt.image_count_options
 @opt.threshold_option
 @opt.report_folder_option("difficulty-sweep")
@@ -264,6 +279,7 @@ def experiment_sweep_command(
     runs: int,
     episodes: int,
     optimizers: list[str] | None,
+    learning_rates: dict[str, float] | None,
     train_images: int,
     test_images: int,
     threshold: float,
@@ -286,7 +302,9 @@ def experiment_sweep_command(
     except ValueError as exc:
         raise click.BadParameter(f"comma-separated numbers, got {levels!r}") from exc
     base = experiments.base_config(None, None, train_images, test_images, threshold)
-    specs = experiment_sweep.plan_sweep(level_list, runs, episodes, optimizers, base)
+    specs = experiment_sweep.plan_sweep(
+        level_list, runs, episodes, optimizers, base, learning_rates
+    )
     out_dir = Path(out)
     started = time.perf_counter()
     with ResultStore(out_dir / "runs.sqlite") as store:
@@ -305,7 +323,7 @@ def experiment_sweep_command(
         "nuisance levels": ", ".join(f"{level:g}" for level in sorted(set(level_list))),
         "images": f"rendered, {train_images} training and {test_images} held-out per state",
         "runs trained by this command": how,
-        "hyperparameters": "Table 3 defaults of voicereward.rl.dqn.DQNConfig",
+        "hyperparameters": _hyperparameters(learning_rates),
         "threshold": threshold,
     }
     missing = len(specs) - len(records["test"])

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -376,6 +377,39 @@ def optimizers_option(default: str | None = None):
         callback=comma_list(OPTIMIZERS),
         help="Comma-separated optimizers.",
     )
+
+
+def parse_learning_rates(_ctx, _param, value: str | None) -> dict[str, float] | None:
+    """``"1.0"`` -> every optimizer; ``"adadelta=1.0,sgd=0.01"`` -> those optimizers."""
+    if value is None:
+        return None
+    rates: dict[str, float] = {}
+    for item in (part.strip() for part in value.split(",")):
+        if not item:
+            continue
+        name, _, number = item.rpartition("=")
+        name = name.strip() or "*"
+        if name != "*" and name not in OPTIMIZERS:
+            raise click.BadParameter(f"unknown optimizer {name!r}; use some of {OPTIMIZERS}")
+        try:
+            rate = float(number)
+        except ValueError:
+            raise click.BadParameter(f"{number!r} is not a number") from None
+        if not (math.isfinite(rate) and rate > 0):
+            raise click.BadParameter(f"a learning rate is positive and finite, not {number}")
+        rates[name] = rate
+    return rates or None
+
+
+learning_rate_option = click.option(
+    "--learning-rate",
+    "learning_rates",
+    default=None,
+    callback=parse_learning_rates,
+    help="The optimizers' learning rate: RATE for all, or OPT=RATE,... per optimizer (e.g. "
+    "adadelta=1.0: Zeiler's Adadelta has no rate; torch's lr scales his update) "
+    "[default: Table 3's 0.001 for every optimizer].",
+)
 
 
 def eval_split_option(help: str):

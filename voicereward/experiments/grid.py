@@ -22,7 +22,7 @@ import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -60,6 +60,9 @@ class RunSpec:
         ``none`` for the baseline, which hears nobody
     :param images: the run's images, when not the base configuration's (e.g. one nuisance
         level of a difficulty sweep)
+    :param learning_rate: the optimizer's rate, when not the base configuration's (Table 3's
+        0.001). ``None`` keeps the base's, and so the run keys the grids had before rates
+        could be chosen
     """
 
     optimizer: str
@@ -68,6 +71,7 @@ class RunSpec:
     episodes: int
     trainer: str
     images: ImageConfig | None = None
+    learning_rate: float | None = None
 
     @property
     def setting(self) -> tuple[str, str]:
@@ -79,6 +83,7 @@ class RunSpec:
         task = (
             base.task if self.images is None else dataclasses.replace(base.task, images=self.images)
         )
+        rate = base.learning_rate if self.learning_rate is None else self.learning_rate
         return dataclasses.replace(
             base,
             optimizer=self.optimizer,
@@ -86,6 +91,7 @@ class RunSpec:
             seed=self.seed,
             episodes=self.episodes,
             task=task,
+            learning_rate=rate,
         )
 
 
@@ -95,10 +101,16 @@ def plan_grid(
     optimizers: Sequence[str] | None = None,
     feedbacks: Sequence[str] | None = None,
     trainer: str = "voice",
+    learning_rates: Mapping[str, float] | None = None,
 ) -> list[RunSpec]:
     """The runs of the paper's grid, narrowed to some optimizers and schedules.
 
     Seeds are ``0 .. runs - 1`` in every setting, so settings differ only in what they test.
+
+    :param learning_rates: ``{optimizer: rate}`` overrides of the base configuration's rate
+        (Table 3: 0.001 for every optimizer); the key ``"*"`` stands for every optimizer
+        not named. Torch's ``Adadelta(lr=...)`` multiplies Zeiler's update, which has no
+        rate (1.0 is his formulation; 0.001 is Table 3's text read literally).
     """
     optimizers = list(optimizers or PAPER_GRID)
     feedbacks = list(feedbacks or FEEDBACK_KINDS)
@@ -112,8 +124,16 @@ def plan_grid(
         raise UserError(f"unknown trainer {trainer!r}; use one of {', '.join(TRAINER_KINDS)}")
     if runs < 1 or episodes < 1:
         raise UserError("--runs and --episodes must be at least 1")
+    rates = check_learning_rates(learning_rates or {})
     specs = [
-        RunSpec(optimizer, feedback, seed, episodes, "none" if feedback == "none" else trainer)
+        RunSpec(
+            optimizer,
+            feedback,
+            seed,
+            episodes,
+            "none" if feedback == "none" else trainer,
+            learning_rate=rates.get(optimizer, rates.get("*")),
+        )
         for optimizer in optimizers
         for feedback in PAPER_GRID[optimizer]
         if feedback in feedbacks
@@ -125,6 +145,17 @@ def plan_grid(
             "sgd and adam)"
         )
     return specs
+
+
+def check_learning_rates(rates: Mapping[str, float]) -> dict[str, float]:
+    """``rates`` as a plain dict, each key an optimizer or ``"*"`` and each rate finite and
+    positive (a :class:`UserError` otherwise)."""
+    for name, rate in rates.items():
+        if name != "*" and name not in OPTIMIZERS:
+            raise UserError(f"unknown optimizer {name!r} in the learning rates")
+        if not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
+            raise UserError(f"a learning rate is a positive finite number, not {rate!r}")
+    return {name: float(rate) for name, rate in rates.items()}
 
 
 def base_config(
@@ -199,7 +230,7 @@ DEFAULT_BATCH_SIZE = 150
 
 
 def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> list[list[RunSpec]]:
-    """Group runs of one optimizer into ensembles of at most ``batch_size`` runs.
+    """Group runs of one optimizer (and rate) into ensembles of at most ``batch_size`` runs.
 
     Each optimizer's runs are cut into equal parts, at least ``workers`` of them when there
     are that many runs, so the workers stay busy until the end. Within an optimizer the runs
@@ -210,9 +241,9 @@ def split_batches(specs: Sequence[RunSpec], batch_size: int, workers: int) -> li
     if batch_size < 1:
         raise UserError("--batch-size must be at least 1")
     batches = []
-    by_optimizer: dict[str, list[RunSpec]] = {}
-    for spec in specs:
-        by_optimizer.setdefault(spec.optimizer, []).append(spec)
+    by_optimizer: dict[tuple[str, float | None], list[RunSpec]] = {}
+    for spec in specs:  # an ensemble steps all its runs with one optimizer at one rate
+        by_optimizer.setdefault((spec.optimizer, spec.learning_rate), []).append(spec)
     for group in by_optimizer.values():
         group = sorted(group, key=lambda s: (s.seed, FEEDBACK_KINDS.index(s.feedback)))
         parts = max(math.ceil(len(group) / batch_size), min(workers, len(group)))

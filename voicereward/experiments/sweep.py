@@ -19,7 +19,7 @@ run is stored under its key (nuisance and split included), so an interrupted swe
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -56,10 +56,12 @@ def plan_sweep(
     episodes: int = 20_000,
     optimizers: Sequence[str] | None = None,
     base: DQNConfig | None = None,
+    learning_rates: Mapping[str, float] | None = None,
 ) -> list[RunSpec]:
     """The sweep's baseline runs: every optimizer at every nuisance level, seeds ``0..runs-1``.
 
     :param base: the rest of the configuration (default: Table 3, rendered images)
+    :param learning_rates: per-optimizer rates, as :func:`~.grid.plan_grid` takes them
     """
     base = base or DQNConfig()
     if base.task.images.folder is not None:
@@ -69,7 +71,8 @@ def plan_sweep(
     bad = [level for level in levels if not 0.0 <= level <= 1.0]
     if bad:
         raise UserError(f"nuisance levels lie in [0, 1], got {bad}")
-    grid = plan_grid(runs, episodes, optimizers or PAPER_OPTIMIZERS, ["none"], "oracle")
+    optimizers = optimizers or PAPER_OPTIMIZERS
+    grid = plan_grid(runs, episodes, optimizers, ["none"], "oracle", learning_rates)
     return [
         dataclasses.replace(spec, images=dataclasses.replace(base.task.images, nuisance=level))
         for level in sorted(set(levels))
