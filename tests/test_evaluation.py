@@ -140,3 +140,25 @@ def test_eval_plots(tmp_path):
     written = evaluation.write_plots(result, tmp_path / "plots")
     assert {p.name for p in written} == {"risk_coverage.png", "reliability.png"}
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
+
+
+def test_unreadable_clips_are_errors_not_abstentions(tmp_path):
+    import numpy as np
+    import soundfile as sf
+
+    good = tmp_path / "good.wav"
+    sf.write(good, np.zeros(1600, dtype=np.float32), 16000)
+    (tmp_path / "bad.wav").write_bytes(b"RIFF but not audio at all")
+    sf.write(tmp_path / "long.wav", np.zeros(16000 * 3, dtype=np.float32), 16000)
+    clips = [
+        Clip(tmp_path / name, "well done", 1, "me", "clean")
+        for name in ("good.wav", "bad.wav", "long.wav")
+    ]
+    with pytest.raises(evaluation.UnreadableAudio, match="2 of 3 clips") as caught:
+        evaluation.check_audio(clips, max_seconds=2.0)
+    assert "bad.wav" in str(caught.value) and "long.wav" in str(caught.value)
+    usable, skipped = evaluation.check_audio(clips, max_seconds=2.0, skip_unreadable=True)
+    assert usable == clips[:1]
+    assert [s["path"] for s in skipped] == [str(clips[1].path), str(clips[2].path)]
+    with pytest.raises(evaluation.UnreadableAudio, match="none of the 1"):
+        evaluation.check_audio(clips[1:2], skip_unreadable=True)

@@ -87,6 +87,49 @@ def read_manifest(path: str | os.PathLike) -> list[Clip]:
         raise ManifestError(f"cannot read manifest {manifest} ({exc.strerror})") from exc
 
 
+class UnreadableAudio(ManifestError):
+    """Some clips of a manifest are not usable audio: an evaluation that counted them as
+    abstentions would report a rate that was never measured."""
+
+
+def check_audio(
+    clips: Sequence[Clip], max_seconds: float = 30.0, skip_unreadable: bool = False
+) -> tuple[list[Clip], list[dict[str, str]]]:
+    """Decode every clip once, before any model loads: ``(usable clips, skipped ones)``.
+
+    Args:
+        clips: a manifest's clips.
+        max_seconds: the pipeline's limit (:class:`~voicereward.reward.pipeline.VoiceFeedback`
+            refuses longer audio as invalid, so such a clip is unreadable here too).
+        skip_unreadable: leave unreadable clips out and name them (``{"path", "error"}``)
+            instead of raising.
+
+    Raises:
+        UnreadableAudio: a clip is not usable audio and ``skip_unreadable`` is false; the
+            message names every such file and the reason.
+    """
+    from voicereward.speech.audio import AudioError, load_audio
+
+    usable, bad = [], []
+    for clip in clips:
+        try:
+            load_audio(clip.path, max_seconds=max_seconds)
+        except AudioError as exc:
+            bad.append({"path": str(clip.path), "error": str(exc)})
+        else:
+            usable.append(clip)
+    if bad and not skip_unreadable:
+        shown = "; ".join(f"{b['path']}: {b['error']}" for b in bad[:5])
+        more = f"; and {len(bad) - 5} more" if bad[5:] else ""
+        raise UnreadableAudio(
+            f"{len(bad)} of {len(clips)} clips are not usable audio ({shown}{more}); fix or "
+            "remove them, or pass --skip-bad to evaluate the rest and list them"
+        )
+    if not usable:
+        raise UnreadableAudio(f"none of the {len(clips)} clips is usable audio")
+    return usable, bad
+
+
 def _read_manifest_rows(manifest: Path) -> list[Clip]:
     with manifest.open(newline="", encoding="utf-8-sig") as handle:
         reader = csv.DictReader(handle)

@@ -59,9 +59,10 @@ def load_audio(
 ) -> np.ndarray:
     """Load and validate audio, returning mono float32 samples at 16 kHz.
 
-    :param source: a path to an audio file (anything libsndfile reads: wav, flac, ogg...),
-        the raw bytes of such a file, or a numpy array of samples, shaped ``(frames,)`` or
-        ``(frames, channels)``, float or int16/int32 PCM.
+    :param source: a path to an audio file (anything libsndfile reads: wav, flac, ogg...;
+        other formats, such as a phone's .m4a/AAC or .webm, through FFmpeg's decoders in
+        PyAV, under the same limits), the raw bytes of such a file, or a numpy array of
+        samples, shaped ``(frames,)`` or ``(frames, channels)``, float or int16/int32 PCM.
     :param sample_rate: the rate of ``source`` in Hz; required for arrays, ignored for files
         (whose header carries the rate).
     :param max_seconds: longest accepted duration; longer input raises :class:`AudioError`.
@@ -206,7 +207,11 @@ def _read_file(
                 )
             samples = sound.read(dtype="float64", always_2d=True)
     except sf.LibsndfileError as exc:
-        raise AudioError(f"{name} is not a readable audio file ({exc})") from exc
+        if "format not recognised" not in str(exc).lower():
+            raise AudioError(f"{name} is not a readable audio file ({exc})") from exc
+        # not a format libsndfile knows (a phone's .m4a/AAC, .mp3 on old builds, .webm...):
+        # FFmpeg's decoders through PyAV, under the same limits
+        return _read_with_ffmpeg(file, name, max_seconds, max_samples, exc)
     # libsndfile reports the frame count of the header; a shorter read means a cut-off file.
     if samples.shape[0] < declared_frames:
         raise AudioError(
@@ -216,6 +221,67 @@ def _read_file(
     if _is_wav(file) and _wav_data_is_short(file):
         raise AudioError(f"{name} is truncated: its data chunk is shorter than its header says")
     return samples.mean(axis=1), rate  # a file is always (frames, channels)
+
+
+def _read_with_ffmpeg(
+    file: Path | io.BytesIO,
+    name: str,
+    max_seconds: float,
+    max_samples: int,
+    libsndfile_error: Exception,
+) -> tuple[np.ndarray, int]:
+    """Decode the first audio stream with PyAV (FFmpeg), counting as it decodes: a header can
+    lie about the duration, so the limits hold on what is decoded, not only on what is
+    declared."""
+    try:
+        import av
+    except ImportError:  # PyAV comes with faster-whisper; without it only libsndfile formats
+        raise AudioError(
+            f"{name} is not a readable audio file ({libsndfile_error})"
+        ) from libsndfile_error
+    if isinstance(file, io.BytesIO):
+        file.seek(0)
+    try:
+        with av.open(file if isinstance(file, io.BytesIO) else str(file), "r") as container:
+            streams = container.streams.audio
+            if not streams:
+                raise AudioError(f"{name} holds no audio stream")
+            stream = streams[0]
+            rate = _check_rate(stream.rate or stream.codec_context.sample_rate or 0)
+            if stream.duration and stream.time_base:
+                declared = float(stream.duration * stream.time_base)
+                if declared > max_seconds:
+                    raise AudioError(
+                        f"{name} is {declared:.1f} s long; the limit is {max_seconds:g} s "
+                        "(raise max_seconds to accept it)"
+                    )
+            chunks, frames = [], 0
+            for frame in container.decode(stream):
+                array = frame.to_ndarray()  # (channels, samples) planar or (1, samples*ch)
+                channels = len(frame.layout.channels)
+                if not frame.format.is_planar:
+                    array = array.reshape(-1, channels).T
+                frames += array.shape[1]
+                if frames > max_seconds * rate:
+                    raise AudioError(
+                        f"{name} is longer than the limit of {max_seconds:g} s "
+                        "(raise max_seconds to accept it)"
+                    )
+                if frames * channels > max_samples:
+                    raise AudioError(
+                        f"{name} would decode to more than {max_samples:,} samples "
+                        f"({channels} channels at {rate} Hz; raise max_samples to accept it)"
+                    )
+                if array.dtype == np.uint8:  # 8-bit PCM is unsigned, centred on 128
+                    array = (array.astype(np.float64) - 128.0) / 128.0
+                chunks.append(_array_to_float(array.T).mean(axis=1))
+    except AudioError:
+        raise
+    except Exception as exc:  # FFmpeg's many error types: all mean "not usable audio"
+        raise AudioError(f"{name} is not a readable audio file ({exc})") from exc
+    if not chunks:
+        raise AudioError(f"{name} is empty: its audio stream decodes to no samples")
+    return np.concatenate(chunks).astype(np.float64), rate
 
 
 def _is_wav(file: Path | io.BytesIO) -> bool:
