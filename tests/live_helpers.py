@@ -32,6 +32,20 @@ def wav_bytes(seconds: float = 0.5) -> bytes:
     return buffer.getvalue()
 
 
+def spoken_wav_bytes(
+    text: str | None = None, rate: int = 16000, samples: np.ndarray | None = None
+) -> bytes:
+    """``text`` spoken by espeak-ng (or the 16 kHz ``samples`` given), as 16-bit mono WAV
+    bytes at ``rate`` Hz: what the page's recorder uploads (at the microphone's rate)."""
+    from voicereward.speech.audio import resample
+    from voicereward.speech.tts import synthesize
+
+    audio = synthesize(text) if samples is None else samples
+    buffer = io.BytesIO()
+    sf.write(buffer, resample(audio, 16000, rate), rate, format="WAV", subtype="PCM_16")
+    return buffer.getvalue()
+
+
 class ScriptedListener:
     """Stands in for VoiceFeedback: hears whatever value the test sets next."""
 

@@ -27,11 +27,14 @@ COMMANDS = {
     "experiment sweep",
     "images",
     "live",
+    "record",
     "reward",
     "sentiment",
     "sentiment llm-prompts",
     "sentiment score",
     "sentiment train",
+    "session",
+    "session export",
     "synth",
     "train",
     "transcribe",
@@ -69,3 +72,18 @@ def test_the_cli_starts_without_torch():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
+
+
+def test_the_root_group_takes_quiet_and_verbose():
+    text = CliRunner().invoke(main, ["--help"], terminal_width=100).output
+    assert "-q, --quiet" in text and "-v, --verbose" in text
+
+
+def test_every_multi_value_option_says_how_to_give_several():
+    for path in command_paths(main):
+        command = main
+        for name in path:
+            command = command.commands[name]
+        for param in command.params:
+            if getattr(param, "multiple", False):
+                assert "comma-separated or repeated" in param.help.lower(), (path, param.opts)

@@ -10,10 +10,11 @@ from rl_helpers import PHRASES, SCORES
 from voicereward.errors import UserError
 from voicereward.reward.pipeline import Feedback
 from voicereward.rl.env import ENV_ID, ImageConfig, TableTaskConfig
-from voicereward.rl.feedback import FeedbackSchedule, OracleTrainer, TextTrainer
+from voicereward.rl.feedback import FeedbackSchedule, OracleTrainer, SignFlipTrainer, TextTrainer
 from voicereward.rl.wrappers import (
     INFO_KEY,
     AudioFeedback,
+    FeedbackBudget,
     Step,
     TrainerFeedback,
     VoiceFeedbackWrapper,
@@ -205,3 +206,79 @@ def test_wrapped_environments_pass_the_gymnasium_checker(per):
     # CartPole renders with pygame (not installed); the wrapper does not touch rendering
     wrapped = VoiceFeedbackWrapper(cartpole, judged_by_action, schedule, per=per)
     check_env(wrapped, skip_render_check=True)
+
+
+def text_source(seed=0):
+    return TrainerFeedback(TextTrainer(SCORES.__getitem__, PHRASES, seed, sentiment_model="fake"))
+
+
+def heard(env, episodes, seed=None, action=0):
+    """Reset (with ``seed`` the first time) and run ``episodes`` episodes of one action: per
+    feedback step its (episode, reward, transcript)."""
+    rows = []
+    for episode in range(episodes):
+        env.reset(seed=seed if episode == 0 else None)
+        done = False
+        while not done:
+            _, reward, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            if INFO_KEY in info:
+                rows.append((env._episode, reward, info[INFO_KEY].transcript))
+    return rows
+
+
+def test_a_seeded_reset_starts_the_trainer_and_the_schedule_over_from_the_seed():
+    schedule = FeedbackSchedule("prdc", total=50, period=3, per_period=2)
+    env = VoiceFeedbackWrapper(gym.make(ENV_ID, task=SMALL), text_source(seed=0), schedule)
+    first = heard(env, 6, seed=11)
+    assert [row[0] for row in first] == [0, 1, 3, 4]  # the schedule's episodes
+    assert heard(env, 6, seed=11) == first  # the same seed: the same feedback, from episode 0
+    # a wrapper whose trainer was made with another seed hears the same once seeded
+    other = VoiceFeedbackWrapper(gym.make(ENV_ID, task=SMALL), text_source(seed=99), schedule)
+    assert heard(other, 6, seed=11) == first
+    # the phrases drawn are those of a trainer made with the reset's seed
+    trainer = TextTrainer(SCORES.__getitem__, PHRASES, seed=11)
+    goods = [SCORES[text] > 0 for *_, text in first]
+    assert [text for *_, text in first] == [trainer.feedback(g).transcript for g in goods]
+    # without a seed, reset goes on: the next episodes, the trainer's stream continued
+    later = heard(env, 6)
+    assert [row[0] for row in later] == [6, 7, 9, 10]
+    assert heard(other, 6) == later
+    assert env.feedback_requested == 12 and env.budget.used == 12
+
+
+def test_a_seeded_reset_reseeds_sign_flips_too():
+    def make():
+        flips = SignFlipTrainer(TextTrainer(SCORES.__getitem__, PHRASES, 0), 0.5, seed=0)
+        return VoiceFeedbackWrapper(
+            gym.make(ENV_ID, task=SMALL), TrainerFeedback(flips), FeedbackSchedule("consec", 40)
+        )
+
+    env = make()
+    rewards = heard(env, 20, seed=5)
+    assert heard(env, 20, seed=5) == rewards == heard(make(), 20, seed=5)
+    assert rewards != heard(env, 20, seed=6)
+
+
+def test_the_budget_caps_feedback_and_seeded_resets_do_not_refill_it():
+    # default: the schedule's total, over the wrapper's life
+    env = VoiceFeedbackWrapper(
+        gym.make(ENV_ID, task=SMALL), text_source(), FeedbackSchedule("consec", 3)
+    )
+    assert len(heard(env, 2, seed=0)) == 2
+    assert len(heard(env, 5, seed=0)) == 1  # the schedule starts over, the budget does not
+    assert (env.budget.used, env.budget.left, env.wants_feedback()) == (3, 0, False)
+    assert env.feedback_requested == 3
+    # a number: a budget of its own, below the schedule's
+    small = VoiceFeedbackWrapper(
+        gym.make(ENV_ID, task=SMALL), text_source(), FeedbackSchedule("consec", 10), budget=2
+    )
+    assert len(heard(small, 10, seed=0)) == 2 and small.budget.total == 2
+    # abstentions spend the budget too: the human spoke
+    shared = FeedbackBudget(3)
+    env = VoiceFeedbackWrapper(gym.make("CartPole-v1"), Recorder([None]), budget=shared)
+    run(env, 300)
+    assert (env.feedback_abstained, shared.used, shared.left) == (3, 3, 0)
+    assert repr(shared) == "FeedbackBudget(total=3, used=3)"
+    with pytest.raises(UserError, match=">= 0"):
+        FeedbackBudget(-1)

@@ -22,4 +22,25 @@ from voicereward import _moved
 
 _moved.install()
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml's, the one source); from a
+    checkout that is not installed (``PYTHONPATH``, ``python cli.py``), read from its
+    ``pyproject.toml``; ``0+unknown`` when neither is there."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("voicereward")
+    except PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+
+        pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
+        try:
+            project = tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]
+        except (OSError, ValueError, KeyError):
+            return "0+unknown"
+        return project["version"] if project.get("name") == "voicereward" else "0+unknown"
+
+
+__version__ = _version()

@@ -9,6 +9,7 @@ import sys
 import click
 
 from voicereward.cli import options as opt
+from voicereward.cli import quiet
 
 
 @click.command("eval")
@@ -17,19 +18,14 @@ from voicereward.cli import options as opt
     help="CSV of your own recordings (columns path,text,label,voice,condition; paths "
     "relative to the CSV). Default: speak the dataset with synthesized voices.",
 )
-@click.option(
-    "--voices",
-    default=None,
-    help="Comma-separated voices for the synthesized set: espeak-ng names and/or hibari:heart, "
-    "piper:joe (default: en-us,en-gb,en-us+f3 and the installed neural voices).",
+@opt.voices_option(
+    "Comma-separated or repeated voices for the synthesized set: espeak-ng names and/or "
+    "hibari:heart, piper:joe (default: en-us,en-gb,en-us+f3 and the installed neural voices)."
 )
-@click.option(
-    "--snr",
-    "snrs",
-    multiple=True,
-    default=("clean", "10"),
-    show_default=True,
-    help="Noise conditions of the synthesized set: 'clean' or an SNR in dB (repeatable).",
+@opt.snr_option(
+    ("clean", "10"),
+    "Noise conditions of the synthesized set: 'clean' or an SNR in dB (comma-separated or "
+    "repeated).",
 )
 @opt.speech_options
 @opt.sentiment_option
@@ -40,11 +36,17 @@ from voicereward.cli import options as opt
 @opt.folder_option(
     "--plots", "plots_dir", help="Write risk_coverage.png and reliability.png into this folder."
 )
+@click.option(
+    "--skip-bad",
+    is_flag=True,
+    help="Evaluate a manifest's usable clips and list the unreadable ones (default: an "
+    "unreadable clip is an error, exit 2, before any model loads).",
+)
 @opt.friendly_errors
 def eval_command(
     manifest: str | None,
-    voices: str | None,
-    snrs: tuple[str, ...],
+    voices: list[str] | None,
+    snrs: list[float | None],
     speech: opt.Speech,
     sentiment_model: str | None,
     min_confidence: str | None,
@@ -52,6 +54,7 @@ def eval_command(
     as_json: bool,
     mistakes: bool,
     plots_dir: str | None,
+    skip_bad: bool,
 ) -> None:
     """Measure recognition rates (paper: 86% / 96%) and harm: wrong-sign and abstention rates."""
     import tempfile
@@ -60,13 +63,18 @@ def eval_command(
 
     from voicereward.reward import evaluation
     from voicereward.reward.pipeline import VoiceFeedback
+    from voicereward.speech import tts
 
-    try:
-        snrs_db = [None if s == "clean" else float(s) for s in snrs]
-    except ValueError as exc:
-        raise click.BadParameter(f"--snr takes 'clean' or a number of dB ({exc})") from exc
-    # a bad manifest fails before the models take seconds to load
-    clips = evaluation.read_manifest(manifest) if manifest else None
+    # a bad voice or manifest fails before the models take seconds to load
+    if voices:
+        tts.check_voices(voices)
+    clips, skipped = None, []
+    if manifest:  # every clip decoded once: an unreadable one is an error, not an abstention
+        clips, skipped = evaluation.check_audio(
+            evaluation.read_manifest(manifest), skip_unreadable=skip_bad
+        )
+        for bad in skipped:
+            click.echo(f"skipped {bad['path']}: {bad['error']}", err=True)
     feedback = VoiceFeedback(
         speech.asr_engine,
         sentiment_model,
@@ -75,13 +83,17 @@ def eval_command(
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
         if clips is None:
-            click.echo("synthesizing the dataset...", err=True)
-            voice_list = voices.split(",") if voices else None
-            clips = evaluation.synthesize_dataset(scratch, voice_list, snrs_db)
-        with tqdm(total=len(clips) * runs, unit="clip", file=sys.stderr) as bar:
+            quiet.note("synthesizing the dataset...")
+            clips = evaluation.synthesize_dataset(
+                scratch, voices, snrs or evaluation.DEFAULT_SNRS_DB
+            )
+        bar_off = not quiet.progress()
+        with tqdm(total=len(clips) * runs, unit="clip", file=sys.stderr, disable=bar_off) as bar:
             result = evaluation.evaluate(feedback, clips, runs=runs, progress=bar.update)
     if not mistakes:
         result.pop("mistakes")
+    if manifest:
+        result["skipped_unreadable"] = skipped
     if plots_dir:
         for path in evaluation.write_plots(result, plots_dir):
             click.echo(f"wrote {path}", err=True)
@@ -127,7 +139,7 @@ def calibrate_command(
         results_dir=results_dir,
         sentiment=sentiment_model,
         use_cache=not no_cache,
-        progress=lambda line: click.echo(line, err=True),
+        progress=quiet.note,
     )
     for split, conditions in meta["by_condition"].items():
         for condition, figures in conditions.items():

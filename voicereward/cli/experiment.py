@@ -11,6 +11,7 @@ from __future__ import annotations
 import click
 
 from voicereward.cli import options as opt
+from voicereward.cli import quiet
 
 FEEDBACK_ERRORS_GRID = ("runs", "episodes", "optimizers", "eval_split", "workers", "batch_size")
 """The options of ``feedback-errors`` that run_feedback_errors takes as they are, by name."""
@@ -45,11 +46,21 @@ def _trained(count: int, seconds: float) -> str:
     return f"{count} in {seconds:.0f} s ({_load_average()})"
 
 
+def _level(item: str) -> float:
+    """One ``--levels`` item: a nuisance level (the sweep checks that it lies in [0, 1])."""
+    try:
+        return float(item)
+    except ValueError:
+        raise ValueError(f"takes numbers, got {item!r}") from None
+
+
 def _episode_bar(runs: int, episodes: int, disable: bool = False):
     """A progress bar over the episodes of ``runs`` runs, and the ``on_progress`` that moves
-    it (the library's callback: runs done, runs in all, episodes newly trained)."""
+    it (the library's callback: runs done, runs in all, episodes newly trained). It shows on
+    a terminal, unless ``disable`` or -q (:func:`voicereward.cli.quiet.progress`)."""
     from tqdm import tqdm
 
+    disable = disable or not quiet.progress()
     bar = tqdm(total=runs * episodes, unit="ep", disable=disable, mininterval=1.0)
 
     def on_progress(done: int, total: int, new_episodes: int) -> None:
@@ -66,12 +77,11 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
 @opt.episodes_option
 @opt.optimizers_option()
 @opt.learning_rate_option
-@click.option(
+@opt.list_option(
     "--feedback",
-    default=None,
-    callback=opt.comma_list(opt.FEEDBACK_SCHEDULES),
-    help="Comma-separated feedback schedules [default: none,consec,prdc; Prdc-VF only "
-    "with sgd and adam, as in the paper].",
+    choices=opt.FEEDBACK_SCHEDULES,
+    help="Comma-separated or repeated feedback schedules [default: none,consec,prdc; Prdc-VF "
+    "only with sgd and adam, as in the paper].",
 )
 @opt.trainer_option(
     "Who gives the feedback: voice (speech -> ASR -> sentiment, each clip computed once and "
@@ -176,7 +186,10 @@ def experiment_command(
         computed = 0
     else:
         clip_bar = tqdm(
-            desc="voice clips", unit="clip", disable=as_json or kind != "voice", leave=False
+            desc="voice clips",
+            unit="clip",
+            disable=as_json or kind != "voice" or not quiet.progress(),
+            leave=False,
         )
 
         def on_clip(done: int, total: int) -> None:
@@ -258,11 +271,12 @@ def experiment_command(
 
 
 @experiment_command.command("sweep")
-@click.option(
+@opt.list_option(
     "--levels",
     default="0,0.05,0.1,0.2,0.3,0.5,1.0",
     show_default=True,
-    help="Comma-separated nuisance levels of the rendered images.",
+    convert=_level,
+    help="Comma-separated or repeated nuisance levels of the rendered images.",
 )
 @opt.runs_option(10, "Runs (seeds) per level and optimizer.")
 @opt.episodes_option
@@ -275,7 +289,7 @@ def experiment_command(
 @opt.parallel_options
 @opt.friendly_errors
 def experiment_sweep_command(
-    levels: str,
+    levels: list[float] | None,
     runs: int,
     episodes: int,
     optimizers: list[str] | None,
@@ -297,10 +311,7 @@ def experiment_sweep_command(
     from voicereward.experiments import sweep as experiment_sweep
     from voicereward.experiments.store import ResultStore
 
-    try:
-        level_list = [float(item) for item in levels.split(",") if item.strip()]
-    except ValueError as exc:
-        raise click.BadParameter(f"comma-separated numbers, got {levels!r}") from exc
+    level_list = levels or []
     base = experiments.base_config(None, None, train_images, test_images, threshold)
     specs = experiment_sweep.plan_sweep(
         level_list, runs, episodes, optimizers, base, learning_rates
@@ -386,7 +397,7 @@ def experiment_feedback_errors_command(
     started = time.perf_counter()
 
     def on_condition(name: str) -> None:
-        click.echo(f"{name} ({time.perf_counter() - started:.0f} s)", err=True)
+        quiet.note(f"{name} ({time.perf_counter() - started:.0f} s)")
 
     with ResultStore(store_path or out_dir / "runs.sqlite") as store:
         records, trained = errors.run_feedback_errors(

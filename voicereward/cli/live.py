@@ -4,20 +4,16 @@ can replace ``voicereward.live.server.serve``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from voicereward.cli import options as opt
+from voicereward.cli import quiet
 
 
 @click.command("live")
-@click.option(
-    "--host",
-    default="127.0.0.1",
-    show_default=True,
-    help="Address to serve on; anything but loopback serves others on the network, who then "
-    "need the random token of the printed address.",
-)
-@click.option("--port", default=8000, show_default=True, help="Port to serve on.")
+@opt.server_options
 @opt.folder_option(
     "--session",
     "session_dir",
@@ -71,6 +67,8 @@ def live_command(
     Open the printed address, watch the robot's action, hold the button (or the space bar)
     and say how it did. Ctrl+C stops and saves; run again with the same --session to resume.
     """
+    # a port that cannot be served fails before the models load or the session folder exists
+    opt.check_port(host, port)
     from voicereward.live.access import AccessPolicy
     from voicereward.live.record import SessionRecord
     from voicereward.live.server import serve
@@ -90,9 +88,11 @@ def live_command(
     }
     if image_folder is not None:
         overrides["task"] = TableTaskConfig(images=ImageConfig(folder=image_folder))
-    # refuse contradicting settings before the models take seconds to load
-    resolve_config(SessionRecord(session_dir).load_config(), overrides)
-    click.echo("loading the speech and sentiment models...", err=True)
+    # refuse contradicting settings before the models take seconds to load (a new session's
+    # folder is made once they have)
+    stored = SessionRecord(session_dir).load_config() if Path(session_dir).is_dir() else None
+    resolve_config(stored, overrides)
+    quiet.note("loading the speech and sentiment models...")
     listener = VoiceFeedback(
         asr_engine, sentiment_model, asr_options=opt.engine_options(asr_engine, snap_vocabulary)
     )

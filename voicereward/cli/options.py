@@ -7,7 +7,10 @@
   definition and every ``--help`` reads as before (:func:`file_option` and
   :func:`folder_option` for every path option that names a file or a folder);
 - the speech options: :func:`speech_options` hands the engine flags to a command as one
-  :class:`Speech`, parsed into the library's engine options where the command asks; the gate.
+  :class:`Speech`, parsed into the library's engine options where the command asks; the gate;
+- every option that takes several values (voices, SNRs, optimizers, feedback schedules,
+  nuisance levels, signals, learning rates) is a :func:`list_option`: given repeated, comma-
+  separated or both, parsed by the one :func:`list_callback`.
 
 An option used by one command only stays with that command. Nothing here imports torch or a
 model: ``voicereward --help`` must stay instant.
@@ -16,14 +19,18 @@ model: ``voicereward --help`` must stay instant.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import functools
 import json
 import math
+import socket
 import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import click
 
+from voicereward.cli import quiet
 from voicereward.errors import UserError
 
 OPTIMIZERS = ("sgd", "adam", "adagrad", "adadelta")
@@ -63,9 +70,16 @@ def option_group(*decorators):
     return decorate
 
 
+def _json_run(ctx, _param, value: bool) -> bool:
+    if value:
+        quiet.json_run(ctx)
+    return value
+
+
 def json_option(help: str):
-    """``--json``: the command prints JSON instead of text (what JSON, ``help`` says)."""
-    return click.option("--json", "as_json", is_flag=True, help=help)
+    """``--json``: the command prints JSON instead of text (what JSON, ``help`` says); no
+    third-party progress bar shares its output (:func:`voicereward.cli.quiet.json_run`)."""
+    return click.option("--json", "as_json", is_flag=True, callback=_json_run, help=help)
 
 
 def file_option(*names: str, help: str):
@@ -110,19 +124,88 @@ def seed_option(help: str, default: int | None = 0):
     )
 
 
-def comma_list(choices: tuple[str, ...]):
-    """A click callback: ``"a,b"`` -> ``["a", "b"]``, each checked against ``choices``."""
+def split_items(values: str | Iterable[str] | None) -> list[str]:
+    """The items of a multi-value option, however given: repeated (``--snr clean --snr 10``),
+    comma-separated (``--snr clean,10``) or both. Blanks around items and empty items (a
+    trailing comma) are dropped."""
+    if values is None:
+        return []
+    if isinstance(values, str):
+        values = [values]
+    return [item.strip() for value in values for item in value.split(",") if item.strip()]
 
-    def parse(_ctx, _param, value: str | None) -> list[str] | None:
-        if value is None:
+
+def list_callback(
+    convert: Callable[[str], object] = str,
+    choices: tuple[str, ...] | None = None,
+    collect: Callable = list,
+):
+    """The click callback of every multi-value option: :func:`split_items`, each item checked
+    against ``choices`` and turned into a value by ``convert`` (which raises ``ValueError``
+    with the message to show), and the values ``collect``-ed (a list; ``dict`` for pairs).
+    Nothing given is None: the command's or the library's default."""
+
+    def parse(_ctx, _param, value):
+        items = split_items(value)
+        if not items:
             return None
-        names = [n.strip() for n in value.split(",") if n.strip()]
-        unknown = [n for n in names if n not in choices]
-        if unknown:
-            raise click.BadParameter(f"unknown {', '.join(unknown)}; use some of {choices}")
-        return names
+        if choices is not None:
+            unknown = [item for item in items if item not in choices]
+            if unknown:
+                raise click.BadParameter(f"unknown {', '.join(unknown)}; use some of {choices}")
+        try:
+            return collect(convert(item) for item in items)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc)) from None
 
     return parse
+
+
+def list_option(
+    *names: str,
+    help: str,
+    default: str | tuple[str, ...] | None = None,
+    show_default: bool = False,
+    convert: Callable[[str], object] = str,
+    choices: tuple[str, ...] | None = None,
+    collect: Callable = list,
+):
+    """An option that takes several values, repeated or comma-separated (:func:`list_callback`).
+    A ``default`` is written as the user would give it (``"adam,sgd"``), and shown so."""
+    if isinstance(default, str):
+        default = (default,)
+    return click.option(
+        *names,
+        multiple=True,
+        default=default,
+        show_default=show_default,
+        callback=list_callback(convert, choices, collect),
+        help=help,
+    )
+
+
+def snr_db(item: str) -> float | None:
+    """One noise condition: ``clean`` (None) or a finite SNR in dB."""
+    if item == "clean":
+        return None
+    try:
+        value = float(item)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise ValueError(f"takes 'clean' or numbers in dB, got {item!r}")
+    return value
+
+
+def voices_option(help: str):
+    """``--voices``: synthesized voices, checked by the command before anything loads
+    (:func:`voicereward.speech.tts.check_voices`)."""
+    return list_option("--voices", help=help)
+
+
+def snr_option(default: tuple[str, ...], help: str, dest: str = "snrs"):
+    """``--snr``: noise conditions, ``clean`` or SNRs in dB, as ``float | None``."""
+    return list_option("--snr", dest, default=default, show_default=True, convert=snr_db, help=help)
 
 
 def probability_or(value: str, word: str, option: str = "--min-confidence") -> float | str:
@@ -362,53 +445,47 @@ episodes_option = click.option(
 
 
 def optimizers_option(default: str | None = None):
-    """``--optimizers a,b``, some of :data:`OPTIMIZERS`; no ``default``: all of them."""
+    """``--optimizers``, some of :data:`OPTIMIZERS`; no ``default``: all of them."""
     if default is None:
-        return click.option(
+        return list_option(
             "--optimizers",
-            default=None,
-            callback=comma_list(OPTIMIZERS),
-            help="Comma-separated optimizers [default: sgd,adam,adagrad,adadelta].",
+            choices=OPTIMIZERS,
+            help="Comma-separated or repeated optimizers [default: sgd,adam,adagrad,adadelta].",
         )
-    return click.option(
+    return list_option(
         "--optimizers",
         default=default,
         show_default=True,
-        callback=comma_list(OPTIMIZERS),
-        help="Comma-separated optimizers.",
+        choices=OPTIMIZERS,
+        help="Comma-separated or repeated optimizers.",
     )
 
 
-def parse_learning_rates(_ctx, _param, value: str | None) -> dict[str, float] | None:
-    """``"1.0"`` -> every optimizer; ``"adadelta=1.0,sgd=0.01"`` -> those optimizers."""
-    if value is None:
-        return None
-    rates: dict[str, float] = {}
-    for item in (part.strip() for part in value.split(",")):
-        if not item:
-            continue
-        name, _, number = item.rpartition("=")
-        name = name.strip() or "*"
-        if name != "*" and name not in OPTIMIZERS:
-            raise click.BadParameter(f"unknown optimizer {name!r}; use some of {OPTIMIZERS}")
-        try:
-            rate = float(number)
-        except ValueError:
-            raise click.BadParameter(f"{number!r} is not a number") from None
-        if not (math.isfinite(rate) and rate > 0):
-            raise click.BadParameter(f"a learning rate is positive and finite, not {number}")
-        rates[name] = rate
-    return rates or None
+def learning_rate(item: str) -> tuple[str, float]:
+    """One item of ``--learning-rate``: ``RATE`` (``"*"``, every optimizer) or ``OPT=RATE``;
+    the items collected as a dict (``"1.0"`` -> every optimizer; ``"adadelta=1.0,sgd=0.01"``
+    -> those two)."""
+    name, _, number = item.rpartition("=")
+    name = name.strip() or "*"
+    if name != "*" and name not in OPTIMIZERS:
+        raise ValueError(f"unknown optimizer {name!r}; use some of {OPTIMIZERS}")
+    try:
+        rate = float(number)
+    except ValueError:
+        raise ValueError(f"{number!r} is not a number") from None
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"a learning rate is positive and finite, not {number}")
+    return name, rate
 
 
-learning_rate_option = click.option(
+learning_rate_option = list_option(
     "--learning-rate",
     "learning_rates",
-    default=None,
-    callback=parse_learning_rates,
-    help="The optimizers' learning rate: RATE for all, or OPT=RATE,... per optimizer (e.g. "
-    "adadelta=1.0: Zeiler's Adadelta has no rate; torch's lr scales his update) "
-    "[default: Table 3's 0.001 for every optimizer].",
+    convert=learning_rate,
+    collect=dict,
+    help="The optimizers' learning rate: RATE for all, or OPT=RATE per optimizer, "
+    "comma-separated or repeated (e.g. adadelta=1.0: Zeiler's Adadelta has no rate; torch's "
+    "lr scales his update) [default: Table 3's 0.001 for every optimizer].",
 )
 
 
@@ -454,3 +531,49 @@ parallel_options = option_group(
     ),
 )
 """``--workers`` and ``--batch-size``: how the runs of a grid spread over the machine."""
+
+
+# --- local web pages (live, record) -------------------------------------------------------
+
+server_options = option_group(
+    click.option(
+        "--host",
+        default="127.0.0.1",
+        show_default=True,
+        help="Address to serve on; anything but loopback serves others on the network, who "
+        "then need the random token of the printed address.",
+    ),
+    click.option(
+        "--port",
+        type=click.IntRange(1, 65535),
+        default=8000,
+        show_default=True,
+        help="Port to serve on.",
+    ),
+)
+"""``--host`` and ``--port`` of a command that serves a page."""
+
+
+def check_port(host: str, port: int) -> None:
+    """Refuse a ``host``/``port`` the server could not listen on (in use, not this machine's
+    address, a privileged port): bind it as uvicorn will, then let it go.
+
+    :raises UserError: saying why, in one line.
+    """
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn does
+            probe.bind((host, port))
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            why = "the port is in use (another server?); give another --port"
+        elif exc.errno == errno.EACCES:
+            why = "permission denied (ports below 1024 need privileges); give another --port"
+        elif exc.errno == errno.EADDRNOTAVAIL:
+            why = "not an address of this machine; give another --host"
+        elif isinstance(exc, socket.gaierror):
+            why = f"unknown host ({exc.strerror}); give another --host"
+        else:
+            why = exc.strerror or str(exc)
+        raise UserError(f"cannot serve on {host} port {port}: {why}") from None

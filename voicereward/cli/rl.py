@@ -6,6 +6,7 @@ from __future__ import annotations
 import click
 
 from voicereward.cli import options as opt
+from voicereward.cli import quiet
 
 
 @click.command("images")
@@ -114,7 +115,8 @@ def train_command(
         task=TableTaskConfig(images=image_config),
     )
     feedback_trainer = None if feedback == "none" else make_trainer(trainer, seed)
-    with tqdm(total=episodes, unit="ep", disable=as_json, mininterval=0.5) as bar:
+    bar_off = as_json or not quiet.progress()
+    with tqdm(total=episodes, unit="ep", disable=bar_off, mininterval=0.5) as bar:
         result = train(config, feedback_trainer, on_episode=lambda _: bar.update(1))
     out_dir = out or f"runs/{feedback}-{optimizer}-seed{seed}"
     paths = save_run(result, out_dir)

@@ -34,11 +34,11 @@ def sentiment() -> None:
     "Seed of the generated training set (minilm: also of the fit; the student's three "
     "fine-tunes have their own fixed seeds, whose weights are averaged)."
 )
-@click.option(
+@opt.list_option(
     "--signals",
-    default=None,
-    help="minilm only: comma-separated training signals out of lexicon, multiword, frames, "
-    "negation, exhortation, neutral (default: lexicon, frames, negation, neutral).",
+    help="minilm only: comma-separated or repeated training signals out of lexicon, "
+    "multiword, frames, negation, exhortation, neutral (default: lexicon, frames, negation, "
+    "neutral).",
 )
 @click.option(
     "--label-with-teacher",
@@ -48,14 +48,14 @@ def sentiment() -> None:
 )
 @opt.friendly_errors
 def sentiment_train_command(
-    which: str, out: str | None, seed: int, signals: str | None, label_with_teacher: bool
+    which: str, out: str | None, seed: int, signals: list[str] | None, label_with_teacher: bool
 ) -> None:
     """Train a sentiment model deterministically (minutes on 2 cores)."""
     if which == "minilm":
         from voicereward.language.base import HEAD_PATH
         from voicereward.language.training import head as sentiment_train
 
-        chosen = tuple(signals.split(",")) if signals else sentiment_train.DEFAULT_SIGNALS
+        chosen = tuple(signals) if signals else sentiment_train.DEFAULT_SIGNALS
         meta = sentiment_train.train(out=out, seed=seed, signals=chosen, progress=click.echo)
         click.echo(
             f"wrote {out or HEAD_PATH} (+ .json): {meta['examples']} examples, dataset accuracy "

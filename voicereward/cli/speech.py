@@ -12,27 +12,26 @@ import sys
 import click
 
 from voicereward.cli import options as opt
-from voicereward.errors import UserError
 
 
-def _split_list(value: str) -> list[str]:
-    return [item.strip() for item in value.split(",") if item.strip()]
+def usable_files(files: tuple[str, ...]) -> tuple[list[str], int]:
+    """The FILES that are files, each other one named on stderr (before a model loads), and
+    the exit status so far: 2 when some FILE is missing or not a file."""
+    usable = [file for file in files if not opt.not_a_file(file)]
+    return usable, 0 if len(usable) == len(files) else 2
 
 
 @click.command("synth")
 @opt.folder_option("--out", required=True, help="Output folder.")
-@click.option(
-    "--voices",
-    default=None,
-    help="Comma-separated voices: espeak-ng names (en-us, en-gb+f3...) and/or the neural "
-    "hibari:heart and piper:joe (the latter with the piper extra). Default: the built-in "
-    "espeak-ng English voices.",
+@opt.voices_option(
+    "Comma-separated or repeated voices: espeak-ng names (en-us, en-gb+f3...) and/or the "
+    "neural hibari:heart and piper:joe (the latter with the piper extra). Default: the "
+    "built-in espeak-ng English voices."
 )
-@click.option(
-    "--snr",
-    default="clean",
-    show_default=True,
-    help="Comma-separated conditions: 'clean' and/or white-noise SNRs in dB, e.g. clean,10,5.",
+@opt.snr_option(
+    ("clean",),
+    "Comma-separated or repeated conditions: 'clean' and/or white-noise SNRs in dB, e.g. "
+    "clean,10,5.",
 )
 @click.option("--rate", default=175, show_default=True, help="Speaking rate, words per minute.")
 @click.option("--pitch", default=50, show_default=True, help="Base pitch, 0-100.")
@@ -42,35 +41,28 @@ def _split_list(value: str) -> list[str]:
     "dataset_path",
     default=None,
     type=click.Path(exists=True, dir_okay=False),
-    help="Phrase CSV to speak (default: the 100-phrase dataset).",
+    help="Phrase CSV to speak: the dataset's format or just the columns text,label (label "
+    "1/-1 or positive/negative). Default: the 100-phrase dataset.",
 )
 @opt.friendly_errors
 def synth_command(
     out: str,
-    voices: str | None,
-    snr: str,
+    voices: list[str] | None,
+    snrs: list[float | None],
     rate: int,
     pitch: int,
     seed: int,
     dataset_path: str | None,
 ) -> None:
     """Speak the dataset with synthesized voices: WAV files plus manifest.csv in OUT."""
-    from voicereward.corpora import load_dataset
+    from voicereward.corpora import load_labelled_texts
     from voicereward.speech import tts
 
-    try:
-        snrs = [None if item == "clean" else float(item) for item in _split_list(snr)]
-    except ValueError as exc:
-        raise UserError(f"--snr takes 'clean' or numbers in dB, got {snr!r}") from exc
-    phrases = [tts.SpokenPhrase(p.text, p.label) for p in load_dataset(dataset_path)]
+    voices = voices or list(tts.DEFAULT_VOICES)
+    tts.check_voices(voices)
+    phrases = [tts.SpokenPhrase(text, label) for text, label in load_labelled_texts(dataset_path)]
     manifest = tts.write_synthesized_set(
-        phrases,
-        out,
-        voices=_split_list(voices) if voices else tts.DEFAULT_VOICES,
-        snrs_db=snrs,
-        rate=rate,
-        pitch=pitch,
-        seed=seed,
+        phrases, out, voices=voices, snrs_db=snrs or [None], rate=rate, pitch=pitch, seed=seed
     )
     click.echo(f"wrote {manifest}")
 
@@ -87,12 +79,12 @@ def transcribe_command(files: tuple[str, ...], speech: opt.Speech, as_json: bool
     from voicereward.speech.asr import load_engine
     from voicereward.speech.audio import AudioError
 
-    recogniser = load_engine(speech.asr_engine, **speech.engine_options())
-    status = 0
-    for file in files:
-        if opt.not_a_file(file):
-            status = 2
-            continue
+    options = speech.engine_options()
+    usable, status = usable_files(files)
+    if not usable:
+        sys.exit(status)
+    recogniser = load_engine(speech.asr_engine, **options)
+    for file in usable:
         try:
             transcript = recogniser.transcribe(file)
         except AudioError as exc:
@@ -127,18 +119,14 @@ def reward_command(
     """Transcript and feedback value of each audio FILE (the models load once)."""
     from voicereward.reward.pipeline import VoiceFeedback
 
+    asr_options, gate = speech.engine_options(), opt.gate(min_confidence)
+    usable, status = usable_files(files)
+    if not usable:
+        sys.exit(status)
     feedback = VoiceFeedback(
-        speech.asr_engine,
-        sentiment_model,
-        scale=scale,
-        asr_options=speech.engine_options(),
-        **opt.gate(min_confidence),
+        speech.asr_engine, sentiment_model, scale=scale, asr_options=asr_options, **gate
     )
-    status = 0
-    for path in files:
-        if opt.not_a_file(path):
-            status = 2
-            continue
+    for path in usable:
         result = feedback(path)
         if result.reason is not None and result.reason.startswith("invalid audio"):
             status = max(status, 1)  # still printed: the reason says what is wrong

@@ -5,7 +5,8 @@ Layout of a session folder::
     session.json        the session's training configuration (written once, at creation)
     events.jsonl        append-only log, one JSON object per line, fsync'ed per event:
                         every feedback (transcript, score, reward, episode, step, audio file,
-                        whether it was applied), every skip and timeout
+                        whether it was applied, whether the step reached the target: the
+                        sign the feedback should have had), every skip and timeout
     events.jsonl.torn   last lines that a crash cut off, moved here when the folder reopens
     audio/NNNNNN.wav    each utterance as the pipeline heard it (16 kHz mono, 16-bit PCM)
     checkpoint.pt       training state: both networks, optimizer, counters, RNG states, the
@@ -116,15 +117,7 @@ class SessionRecord:
 
     def events(self) -> Iterator[dict[str, Any]]:
         """The logged events in order; a line cut off by a crash (the last one) is skipped."""
-        path = self.folder / EVENTS_FILE
-        if not path.is_file():
-            return
-        with open(path, encoding="utf-8") as file:
-            for line in file:
-                try:
-                    yield json.loads(line)
-                except json.JSONDecodeError:
-                    continue
+        return read_events(self.folder)
 
     # -- audio ------------------------------------------------------------------------------
 
@@ -157,3 +150,20 @@ class SessionRecord:
             return torch.load(path, weights_only=True)
         except Exception as exc:  # a foreign or damaged file: say which, do not guess
             raise UserError(f"cannot read the training state {path} ({exc})") from exc
+
+
+def read_events(folder: str | os.PathLike) -> Iterator[dict[str, Any]]:
+    """The events logged in a session folder, in order, without opening the folder for
+    writing (:class:`SessionRecord` repairs a torn last line; this only skips it, and any
+    line that is not a JSON object)."""
+    path = Path(folder) / EVENTS_FILE
+    if not path.is_file():
+        return
+    with open(path, encoding="utf-8", errors="replace") as file:
+        for line in file:
+            try:
+                event = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(event, dict):
+                yield event

@@ -81,13 +81,43 @@ async def _read_capped(request: Request, limit: int) -> bytes:
     return bytes(body)
 
 
+class UploadNotAudio(UserError):
+    """The request declares a ``Content-Type`` that is not audio."""
+
+
 def _check_upload_type(request: Request) -> None:
     declared = request.headers.get("content-type")
     if declared is not None and not declared.strip().lower().startswith(UPLOAD_TYPES):
-        raise UserError(
+        raise UploadNotAudio(
             f"an upload of Content-Type {declared!r} is not audio: send the recording as "
             "audio/wav (or another audio/* type)"
         )
+
+
+async def read_upload(request: Request, limit: int = MAX_UPLOAD_BYTES) -> bytes:
+    """An audio upload's bytes, checked as the live page's are: :class:`UploadNotAudio` for
+    a declared non-audio type (answer 415), :class:`UploadTooLarge` over ``limit`` bytes,
+    refused before it is read in full (answer 413). Decoding it is the caller's business."""
+    _check_upload_type(request)
+    return await _read_capped(request, limit)
+
+
+def local_app(routes: list, access: AccessPolicy | None = None, lifespan=None) -> Starlette:
+    """A page's app: ``routes``, the shared ``/static`` files, and the checks of
+    :mod:`voicereward.live.access` in front of everything (default: a server on 127.0.0.1,
+    no token). The live trainer and ``voicereward record`` are both built by it."""
+    return Starlette(
+        routes=[*routes, Mount("/static", StaticFiles(directory=STATIC_DIR), name="static")],
+        lifespan=lifespan,
+        middleware=[Middleware(AccessMiddleware, policy=access or AccessPolicy())],
+    )
+
+
+def run_app(app: Starlette, host: str, port: int) -> None:
+    """Serve ``app`` with uvicorn until Ctrl+C."""
+    import uvicorn
+
+    uvicorn.run(app, host=host, port=port, log_level="warning")
 
 
 def create_app(
@@ -123,7 +153,7 @@ def create_app(
     async def feedback(request: Request) -> Response:
         try:
             _check_upload_type(request)
-        except UserError as exc:
+        except UploadNotAudio as exc:
             return _error(str(exc), 415)
         try:
             step = _step_of(request)
@@ -168,8 +198,8 @@ def create_app(
         finally:
             await run_in_threadpool(session.stop)
 
-    return Starlette(
-        routes=[
+    return local_app(
+        [
             Route("/", page),
             Route("/api/state", state),
             Route("/api/image/{index:int}.png", image),
@@ -178,10 +208,9 @@ def create_app(
             Route("/api/skip", skip, methods=["POST"]),
             Route("/api/pause", pause, methods=["POST"]),
             Route("/api/resume", resume, methods=["POST"]),
-            Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ],
-        lifespan=lifespan,
-        middleware=[Middleware(AccessMiddleware, policy=access or AccessPolicy())],
+        access,
+        lifespan,
     )
 
 
@@ -196,8 +225,5 @@ def serve(
     :param access: default :meth:`AccessPolicy.for_host` (a random token off loopback; its
         :meth:`AccessPolicy.url` is the address to open)
     """
-    import uvicorn
-
     access = access or AccessPolicy.for_host(host)
-    app = create_app(session, access=access)
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    run_app(create_app(session, access=access), host, port)

@@ -308,6 +308,9 @@ class LiveSession(PageControls):
                 "step": step,
                 "episode": transition.episode if waiting else None,
                 "t": transition.t if waiting else None,
+                # the sign the task's outcome asks for (an oracle's): the label of the clip
+                # when the session is exported for `voicereward eval`
+                "target_reached": transition.target_reached if waiting else None,
                 "applied": applied,
                 "audio": audio_name,
                 "transcript": feedback.transcript,

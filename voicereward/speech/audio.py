@@ -278,7 +278,10 @@ def _read_with_ffmpeg(
     except AudioError:
         raise
     except Exception as exc:  # FFmpeg's many error types: all mean "not usable audio"
-        raise AudioError(f"{name} is not a readable audio file ({exc})") from exc
+        # the cause stays libsndfile's error: neither decoder knows the format
+        raise AudioError(
+            f"{name} is not a readable audio file ({libsndfile_error}; FFmpeg: {exc})"
+        ) from libsndfile_error
     if not chunks:
         raise AudioError(f"{name} is empty: its audio stream decodes to no samples")
     return np.concatenate(chunks).astype(np.float64), rate
