@@ -204,3 +204,74 @@ def test_text_records_carry_the_phrase_and_voice_records_the_pipelines_own():
     # a value that came from a shared cache has no transcript, only the value
     cached = VoiceTrainer(speak, listen, PHRASES, ["v"], cache={("v", "try again"): -0.4})
     assert cached.feedback(False).reward == -0.4 and cached.feedback(False).transcript == ""
+
+
+def fake_voice_trainer(seed):
+    return VoiceTrainer(lambda text, voice: np.zeros(1), lambda audio: 1.0, PHRASES, "abc", seed)
+
+
+def test_unreseeded_trainers_draw_what_they_always_drew():
+    # the committed runs of the paper's grid depend on these streams: pinned draws of seed 5
+    text = TextTrainer(SCORES.__getitem__, PHRASES, seed=5)
+    assert [text.feedback(True).transcript for _ in range(8)] == [
+        "fine", "fine", "well done", "fine", "well done", "fine", "fine", "well done"
+    ]  # fmt: skip
+    voice = fake_voice_trainer(5)
+    assert [voice._draw(i % 2 == 0) for i in range(6)] == [
+        ("c", "fine"), ("a", "try again"), ("b", "fine"),
+        ("b", "try again"), ("a", "fine"), ("c", "try again"),
+    ]  # fmt: skip
+    flips = SignFlipTrainer(OracleTrainer(), 0.5, seed=5)
+    assert [flips(True) for _ in range(8)] == [-1, -1, 1, 1, -1, -1, -1, -1]
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda seed: TextTrainer(SCORES.__getitem__, PHRASES, seed=seed),
+        fake_voice_trainer,
+        lambda seed: SignFlipTrainer(OracleTrainer(), 0.4, seed),
+        lambda seed: SignFlipTrainer(TextTrainer(SCORES.__getitem__, PHRASES, seed), 0.4, seed),
+        lambda seed: OracleTrainer(),
+    ],
+)
+def test_reseeding_draws_as_a_trainer_made_with_that_seed(make):
+    goods = [True, False, True, True, False, True] * 5
+
+    def records(trainer):
+        return [(f.transcript, f.reward) for f in map(trainer.feedback, goods)]
+
+    used = make(0)
+    records(used)
+    used.reseed(7)
+    assert records(used) == records(make(7))
+    used.reseed(7)  # again: the same draws, from wherever it was
+    fresh = make(7)
+    assert [used(good) for good in goods] == [fresh(good) for good in goods]
+
+
+def test_a_sign_flip_record_is_the_draw_of_its_value():
+    for inner in (
+        OracleTrainer,
+        lambda: TextTrainer(SCORES.__getitem__, PHRASES, 1),
+        lambda: fake_voice_trainer(1),
+    ):
+        calls, records = SignFlipTrainer(inner(), 0.5, 3), SignFlipTrainer(inner(), 0.5, 9)
+        calls.reseed(3)
+        records.reseed(3)
+        goods = [True, False, True] * 10
+        values = [calls(good) for good in goods]
+        feedbacks = [records.feedback(good) for good in goods]
+        assert [f.reward for f in feedbacks] == values
+        flipped = [f for f in feedbacks if f.score is not None and f.reward * f.score < 0]
+        assert 0 < len(flipped) < len(goods)  # some flipped, the heard score kept
+
+    class ValuesOnly:
+        label = "values only"
+
+        def __call__(self, good):
+            return 0.5 if good else None
+
+    record = SignFlipTrainer(ValuesOnly(), 1.0).feedback(True)
+    assert (record.reward, record.score) == (-0.5, 0.5)
+    assert SignFlipTrainer(ValuesOnly(), 1.0).feedback(False).reward is None

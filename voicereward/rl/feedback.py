@@ -35,12 +35,20 @@ default ones from :mod:`voicereward.corpora`, :mod:`voicereward.language.base`,
 Scores are
 memoised per phrase (text) or per (voice, phrase) clip (voice): the pipeline is deterministic,
 so a clip is synthesised and recognised once, however often it is drawn.
+
+**Seeds.** A trainer made with ``seed=s`` draws its phrases (and voices, and
+:class:`SignFlipTrainer`'s flips) from ``numpy.random.default_rng(s)``, the same stream in every
+run of seed ``s`` (the paper's grid builds its trainers so, and never reseeds them). Every
+trainer here has ``reseed(s)``, which restarts its draws as if it had just been made with
+``seed=s`` (memoised scores and clips are kept: they do not depend on the seed);
+:class:`voicereward.rl.wrappers.VoiceFeedbackWrapper` calls it on ``reset(seed=s)``, so a
+wrapped environment's feedback, like its dynamics, follows from the seed.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, MutableMapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -173,6 +181,9 @@ class OracleTrainer:
     def __call__(self, good: bool) -> float:
         return self.value if good else -self.value
 
+    def reseed(self, seed: int) -> None:
+        """Nothing to reseed: the oracle draws nothing."""
+
     def feedback(self, good: bool) -> Feedback:
         """The value as a record: no words, score +1 or -1."""
         return record_of(self(good), "", 1.0 if good else -1.0, "none", "oracle")
@@ -201,6 +212,10 @@ class TextTrainer:
         self.positive, self.negative = _split_by_label(phrases)
         self.rng = np.random.default_rng(seed)
         self.scores: dict[str, float] = {}
+
+    def reseed(self, seed: int) -> None:
+        """Draw from now on as a trainer made with ``seed`` would (the scores stay memoised)."""
+        self.rng = np.random.default_rng(seed)
 
     def score(self, text: str) -> float:
         """The (memoised) sentiment score of a phrase."""
@@ -253,6 +268,10 @@ class VoiceTrainer:
         self.rng = np.random.default_rng(seed)
         self.cache = {} if cache is None else cache
         self.records: dict[tuple[str, str], Feedback] = {}
+
+    def reseed(self, seed: int) -> None:
+        """Draw from now on as a trainer made with ``seed`` would (the clips stay memoised)."""
+        self.rng = np.random.default_rng(seed)
 
     def clip_value(self, voice: str, text: str) -> float | None:
         """The pipeline's output for one (voice, phrase) clip, computed once."""
@@ -314,6 +333,29 @@ class SignFlipTrainer:
         value = self.trainer(target_reached)
         flip = self.rng.random() < self.fraction  # drawn every call: flips fixed by the seed
         return None if value is None else (-value if flip else value)
+
+    def feedback(self, target_reached: bool) -> Feedback:
+        """The same draws as a call, as a record: the wrapped trainer's (its own record, or one
+        holding just its value), its ``reward`` negated when flipped (the transcript and
+        score stay what was said and heard)."""
+        inner = getattr(self.trainer, "feedback", None)
+        if inner is None:
+            value = self.trainer(target_reached)
+            record = record_of(value, "", value, "none", "value only")
+        else:
+            record = inner(target_reached)
+        flip = self.rng.random() < self.fraction
+        if record.reward is None or not flip:
+            return record
+        return replace(record, reward=-record.reward)
+
+    def reseed(self, seed: int) -> None:
+        """Flip (and let the wrapped trainer draw) as ``SignFlipTrainer(trainer made with seed,
+        fraction, seed)`` would: how the grid builds a run's adversarial trainer."""
+        inner = getattr(self.trainer, "reseed", None)
+        if inner is not None:
+            inner(seed)
+        self.rng = np.random.default_rng([seed, 2])
 
 
 # --- default trainers, built from the project's own modules on demand ------------------------

@@ -19,14 +19,36 @@ A feedback source is any callable ``source(step) -> Feedback`` of a :class:`Step
 
 By default the schedule picks episodes, as in the paper (feedback after an episode's first
 action); ``per="step"`` makes it pick steps.
+
+**Seeds.** ``reset(seed=s)`` starts the wrapper over from ``s``: the environment is reseeded,
+the schedule starts again at its first episode (or step), and a source with a ``reseed(seed)``
+method is reseeded (:class:`TrainerFeedback` reseeds its trainer: the phrases, voices and sign
+flips it draws from then on are those of a trainer made with ``seed=s``, as in the paper's run of
+seed ``s``). So the same seed and actions give the same rewards, and gymnasium's and
+Stable-Baselines3's ``check_env`` pass with every trainer. ``reset()`` without a seed goes on:
+the next episode, the same streams. Reseed once, at the start (as gymnasium advises): reseeding
+every episode would ask the schedule's first episode every time, until the budget is spent.
+
+**Budgets and vector environments.** A :class:`FeedbackBudget` caps the feedbacks a wrapper asks
+for over its whole life (seeded resets do not refill it). By default each wrapper has its own, of
+its schedule's ``total``, so a sub-environment behaves as it would alone (and one running in
+another process needs nothing shared); one :class:`FeedbackBudget` passed to several wrappers is
+shared: the sub-environments of a vector environment then get ``total`` feedbacks between them
+(``across_processes=True`` for subprocess vector environments). Give each sub-environment its own
+trainer, so that each follows its own seed: the factories of :mod:`voicereward.rl.feedback`
+load one model per process, so in one process (``SyncVectorEnv``, ``DummyVecEnv``) the trainers
+share it, while every subprocess worker loads its own (start them by forkserver or spawn: a
+model loaded before a fork can hang the forked worker's first inference).
 """
 
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from multiprocessing.reduction import ForkingPickler
 from typing import Any, Protocol, SupportsFloat
 
 import gymnasium as gym
@@ -52,9 +74,10 @@ class Step:
     :param reward: the environment's reward (before any feedback)
     :param terminated, truncated: how the environment ended the episode, if it did
     :param info: the environment's ``info``
-    :param episode: 0-based index of the episode (resets so far minus one)
+    :param episode: 0-based index of the episode (resets so far minus one, counted from the
+        last seeded reset)
     :param t: 0-based index of the step in its episode
-    :param index: 0-based index of the step since the wrapper was made
+    :param index: 0-based index of the step since the wrapper was made, or last reset with a seed
     """
 
     observation: Any
@@ -70,7 +93,10 @@ class Step:
 
 
 class FeedbackSource(Protocol):
-    """Gives the feedback on one step (``reward=None`` in the record: none)."""
+    """Gives the feedback on one step (``reward=None`` in the record: none).
+
+    A source may also have a ``reseed(seed)`` method, which the wrapper calls on
+    ``reset(seed=...)`` (:class:`TrainerFeedback` has one)."""
 
     def __call__(self, step: Step) -> Feedback: ...
 
@@ -110,6 +136,12 @@ class TrainerFeedback:
 
     def __call__(self, step: Step) -> Feedback:
         return self.trainer.feedback(bool(self.is_good(step)))
+
+    def reseed(self, seed: int) -> None:
+        """Reseed the trainer's draws (a trainer without ``reseed`` is left as it is)."""
+        reseed = getattr(self.trainer, "reseed", None)
+        if reseed is not None:
+            reseed(seed)
 
 
 class AudioFeedback:
@@ -158,6 +190,80 @@ def _pop(clips: Any) -> Callable[[Step], Any]:
     return lambda step: next(clips, None)
 
 
+class FeedbackBudget:
+    """How many feedbacks the human gives in all, to one wrapper or to several that share it.
+
+    A :class:`VoiceFeedbackWrapper` spends one on each step it asks about (understood or not:
+    the human spoke); with none left it asks no more, whatever its schedule says. Reseeding a
+    wrapper does not refill its budget.
+
+    :param total: feedbacks in all
+    :param across_processes: keep the count in shared memory, so that wrappers in other
+        processes (the workers of gymnasium's ``AsyncVectorEnv`` or Stable-Baselines3's
+        ``SubprocVecEnv``, started by fork, forkserver or spawn) spend this very budget. Without
+        it the count lives in this process, and spending it in another (where a copy would
+        quietly give every worker the whole budget) is an error.
+    """
+
+    def __init__(self, total: int, across_processes: bool = False) -> None:
+        if total < 0:
+            raise UserError(f"a feedback budget is >= 0 feedbacks, got {total}")
+        self.total = int(total)
+        self.across_processes = across_processes
+        self._pid = os.getpid()
+        self._used = 0
+        # a spawn-context counter: inherited by fork, sent to forkserver and spawn workers
+        self._shared = (
+            multiprocessing.get_context("spawn").Value("q", 0) if across_processes else None
+        )
+
+    @property
+    def used(self) -> int:
+        """Feedbacks spent so far (by every wrapper sharing the budget)."""
+        return self._used if self._shared is None else int(self._shared.value)
+
+    @property
+    def left(self) -> int:
+        """Feedbacks still to give."""
+        return self.total - self.used
+
+    def take(self) -> bool:
+        """Spend one feedback if one is left; whether one was."""
+        if self._shared is not None:
+            with self._shared.get_lock():
+                if self._shared.value >= self.total:
+                    return False
+                self._shared.value += 1
+                return True
+        if os.getpid() != self._pid:
+            raise UserError(
+                "this FeedbackBudget was made in another process (a subprocess vector "
+                "environment?): make it with across_processes=True to share it between "
+                "processes, or give each environment its own (budget=None or a number)"
+            )
+        if self._used >= self.total:
+            return False
+        self._used += 1
+        return True
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        if self._shared is not None:
+            # through multiprocessing's own pickler, which knows how to send shared memory to a
+            # worker being started (the vector environments send their env factories with
+            # cloudpickle, which does not)
+            state["_shared"] = ForkingPickler.dumps(self._shared)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        if isinstance(state["_shared"], bytes | bytearray | memoryview):
+            state["_shared"] = ForkingPickler.loads(state["_shared"])
+        self.__dict__.update(state)
+
+    def __repr__(self) -> str:
+        return f"FeedbackBudget(total={self.total}, used={self.used})"
+
+
 class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Adds a feedback source's value to the reward on the steps a schedule selects.
 
@@ -167,11 +273,15 @@ class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         feedbacks in the first 100 episodes
     :param per: ``"episode"``: the schedule picks episodes and feedback comes at step
         ``at_step`` of each (the paper: after the first action); ``"step"``: it picks steps
-        counted over the whole run
+        counted over the whole run (from the last seeded reset)
     :param at_step: with ``per="episode"``, the step of the episode that gets feedback
+    :param budget: the most feedbacks this wrapper asks for in its life: ``None`` (the default),
+        its own budget of the schedule's ``total``; a number, its own budget of that many; a
+        :class:`FeedbackBudget`, shared with every other wrapper given the same object
 
     ``feedback_requested``, ``feedback_given`` (feedback added to a reward),
-    ``feedback_abstained`` (the source gave none) and ``feedback_sum`` count what happened.
+    ``feedback_abstained`` (the source gave none) and ``feedback_sum`` count what happened
+    over the wrapper's life (seeded resets do not clear them).
     """
 
     def __init__(
@@ -181,11 +291,18 @@ class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         schedule: FeedbackSchedule | None = None,
         per: str = "episode",
         at_step: int = 0,
+        budget: FeedbackBudget | int | None = None,
     ) -> None:
         # the recorded arguments let gymnasium rebuild the wrapper from env.spec; not copied:
         # a rebuilt wrapper asks the same source (models, a microphone cannot be copied)
         gym.utils.RecordConstructorArgs.__init__(
-            self, source=source, schedule=schedule, per=per, at_step=at_step, _disable_deepcopy=True
+            self,
+            source=source,
+            schedule=schedule,
+            per=per,
+            at_step=at_step,
+            budget=budget,
+            _disable_deepcopy=True,
         )
         super().__init__(env)
         if per not in ("episode", "step"):
@@ -196,6 +313,9 @@ class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.schedule = schedule or FeedbackSchedule("consec")
         self.per = per
         self.at_step = at_step
+        if budget is None:
+            budget = self.schedule.total
+        self.budget = budget if isinstance(budget, FeedbackBudget) else FeedbackBudget(budget)
         self.feedback_requested = 0
         self.feedback_given = 0
         self.feedback_abstained = 0
@@ -207,13 +327,21 @@ class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         observation, info = self.env.reset(seed=seed, options=options)
+        if seed is not None:  # start over from the seed: the schedule, the source's draws
+            self._episode, self._index = -1, 0
+            reseed = getattr(self.source, "reseed", None)
+            if reseed is not None:
+                reseed(seed)
         self._episode += 1
         self._t = 0
         self._observation = observation
         return observation, info
 
     def wants_feedback(self) -> bool:
-        """Whether the next step gets feedback."""
+        """Whether the next step gets feedback (the schedule picks it, the budget allows it)."""
+        return self._scheduled() and self.budget.left > 0
+
+    def _scheduled(self) -> bool:
         if self.per == "step":
             return self.schedule.selects(self._index)
         return self._t == self.at_step and self.schedule.selects(self._episode)
@@ -221,9 +349,9 @@ class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def step(self, action: Any):
         if self._episode < 0:
             raise UserError("call reset() before step() on a VoiceFeedbackWrapper")
-        asked = self.wants_feedback()
+        scheduled = self._scheduled()
         observation, reward, terminated, truncated, info = self.env.step(action)
-        if asked:
+        if scheduled and self.budget.take():
             step = Step(
                 self._observation,
                 action,
@@ -252,4 +380,4 @@ class VoiceFeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return reward
         self.feedback_given += 1
         self.feedback_sum += feedback.reward
-        return float(reward) + feedback.reward
+        return float(reward) + float(feedback.reward)
