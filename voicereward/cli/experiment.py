@@ -107,20 +107,19 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
     "(the library's calibrated confidence and threshold); below it no feedback is given "
     "[default: no gate].",
 )
-@click.option(
+@opt.range_option(
     "--flip-fraction",
-    type=click.FloatRange(0.0, 1.0),
+    low=0.0,
+    high=1.0,
     default=0.0,
-    show_default=True,
     help="Adversarial trainer: flip the sign of this share of the feedbacks (drawn per run).",
 )
 @opt.report_folder_option("experiment")
 @opt.report_only_option
-@click.option(
+@opt.choice_option(
     "--backend",
-    type=click.Choice(["local", "ray"]),
+    choices=("local", "ray"),
     default="local",
-    show_default=True,
     help="local: a process pool on this machine; ray: a Ray cluster (pip install "
     "'voicereward[ray]').",
 )

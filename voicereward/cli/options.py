@@ -59,6 +59,20 @@ def echo_json(value, indent: int | None = None) -> None:
     click.echo(json.dumps(value, indent=indent))
 
 
+def choice_option(*names: str, choices: tuple[str, ...], default: str, help: str):
+    """An option taking one of ``choices``, its default shown in the help."""
+    return click.option(
+        *names, type=click.Choice(list(choices)), default=default, show_default=True, help=help
+    )
+
+
+def range_option(*names: str, low: float, high: float, default: float, help: str):
+    """A number in [``low``, ``high``] (NaN refused by the range), its default shown."""
+    return click.option(
+        *names, type=click.FloatRange(low, high), default=default, show_default=True, help=help
+    )
+
+
 def option_group(*decorators):
     """One decorator that applies ``decorators`` as if written in this order above a command."""
 

@@ -27,12 +27,8 @@ from voicereward.cli import options as opt
     "the 100 phrases of the feedback dataset.",
 )
 @opt.server_options
-@click.option(
-    "--max-seconds",
-    type=click.FloatRange(1.0, 30.0),
-    default=10.0,
-    show_default=True,
-    help="Longest recording accepted.",
+@opt.range_option(
+    "--max-seconds", low=1.0, high=30.0, default=10.0, help="Longest recording accepted."
 )
 @opt.friendly_errors
 def record_command(

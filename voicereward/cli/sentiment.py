@@ -16,12 +16,11 @@ def sentiment() -> None:
 
 
 @sentiment.command("train")
-@click.option(
+@opt.choice_option(
     "--model",
     "which",
-    type=click.Choice(["student", "minilm"]),
+    choices=("student", "minilm"),
     default="student",
-    show_default=True,
     help="student: the default model (MiniLM's top layers fine-tuned on generated feedback, "
     "with the committed teacher labels); minilm: the earlier frozen-encoder head.",
 )
