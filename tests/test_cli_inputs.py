@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import socket
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -15,6 +17,15 @@ from voicereward.cli import main
 from voicereward.speech.audio import SAMPLE_RATE, save_audio
 
 BAD_SEEDS = ["-1", str(2**32), str(2**70), "1.5", "zero"]
+
+
+@contextmanager
+def busy_port() -> Iterator[int]:
+    """A loopback port that another socket listens on, for as long as the block runs."""
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        yield busy.getsockname()[1]
 
 
 def _error_lines(output: str) -> list[str]:
@@ -175,10 +186,7 @@ def test_live_refuses_a_port_out_of_range_before_loading(tmp_path, no_models, po
 
 def test_live_refuses_a_port_in_use_in_one_line_leaving_no_session(tmp_path, no_models):
     session = tmp_path / "session"
-    with socket.socket() as busy:
-        busy.bind(("127.0.0.1", 0))
-        busy.listen()
-        port = busy.getsockname()[1]
+    with busy_port() as port:
         result = CliRunner().invoke(main, ["live", "--port", str(port), "--session", str(session)])
     _exited(result, 2)
     assert result.output == (
@@ -224,10 +232,7 @@ def test_eval_skip_bad_evaluates_the_rest_and_lists_the_skipped(tmp_path, monkey
 
 def test_record_refuses_a_port_in_use_before_writing_anything(tmp_path):
     out = tmp_path / "clips"
-    with socket.socket() as busy:
-        busy.bind(("127.0.0.1", 0))
-        busy.listen()
-        port = busy.getsockname()[1]
+    with busy_port() as port:
         result = CliRunner().invoke(main, ["record", "--port", str(port), "--out", str(out)])
     _exited(result, 2)
     assert result.output.startswith(f"error: cannot serve on 127.0.0.1 port {port}: the port")

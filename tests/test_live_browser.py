@@ -13,28 +13,19 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import socket
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_helpers import SELENIUM_MISSING, ServerThread, chromium, missing_browser
 from live_helpers import SMALL
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
+# fails instead of skipping where VOICEREWARD_REQUIRE_BROWSER=1 (CI)
+if reason := missing_browser():
+    pytest.skip(reason, allow_module_level=True)
+pytest.importorskip("selenium.webdriver", reason=SELENIUM_MISSING)
 
-MISSING = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
-if not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()):
-    # CI sets VOICEREWARD_REQUIRE_BROWSER=1 after installing them: there a skip would hide a
-    # broken install, so it fails instead
-    if os.environ.get("VOICEREWARD_REQUIRE_BROWSER") == "1":
-        raise RuntimeError(MISSING)
-    pytest.skip(MISSING, allow_module_level=True)
-webdriver = pytest.importorskip("selenium.webdriver", reason="needs selenium (the dev extra)")
-
-from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
@@ -63,56 +54,6 @@ def spoken_phrase_wav(path: Path) -> Path:
     tail = np.zeros(int(HOLD_SECONDS * SAMPLE_RATE), dtype=np.float32)
     save_audio(path, np.concatenate([silence, speech, tail]))
     return path
-
-
-class ServerThread:
-    """uvicorn serving an app on a free loopback port, in a background thread."""
-
-    def __init__(self, app) -> None:
-        import uvicorn
-
-        self.socket = socket.socket()
-        self.socket.bind(("127.0.0.1", 0))
-        self.url = f"http://127.0.0.1:{self.socket.getsockname()[1]}/"
-        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-        self.thread = threading.Thread(target=self.server.run, args=([self.socket],))
-
-    def __enter__(self) -> ServerThread:
-        self.thread.start()
-        deadline = time.monotonic() + 30
-        while not self.server.started:
-            if time.monotonic() > deadline or not self.thread.is_alive():
-                raise RuntimeError("the live server did not start")
-            time.sleep(0.05)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.server.should_exit = True
-        self.thread.join(30)
-
-
-def chromium(fake_audio: Path, profile: Path):
-    options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
-    for flag in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-quic",
-        "--no-first-run",
-        "--window-size=1040,1000",
-        "--autoplay-policy=no-user-gesture-required",
-        "--use-fake-ui-for-media-stream",
-        "--use-fake-device-for-media-stream",
-        f"--use-file-for-fake-audio-capture={fake_audio}%noloop",
-        f"--user-data-dir={profile}",
-    ):
-        options.add_argument(flag)
-    return webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
 
 
 def message_of(browser) -> str:

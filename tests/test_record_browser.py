@@ -13,28 +13,18 @@ page says that every phrase is recorded. Needs Debian's ``chromium`` and
 from __future__ import annotations
 
 import csv
-import os
-import socket
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_helpers import SELENIUM_MISSING, ServerThread, chromium, missing_browser
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
+# fails instead of skipping where VOICEREWARD_REQUIRE_BROWSER=1 (CI)
+if reason := missing_browser():
+    pytest.skip(reason, allow_module_level=True)
+pytest.importorskip("selenium.webdriver", reason=SELENIUM_MISSING)
 
-MISSING = "needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
-if not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()):
-    # CI sets VOICEREWARD_REQUIRE_BROWSER=1 after installing them: there a skip would hide a
-    # broken install, so it fails instead
-    if os.environ.get("VOICEREWARD_REQUIRE_BROWSER") == "1":
-        raise RuntimeError(MISSING)
-    pytest.skip(MISSING, allow_module_level=True)
-webdriver = pytest.importorskip("selenium.webdriver", reason="needs selenium (the dev extra)")
-
-from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
@@ -76,56 +66,6 @@ def phrase_file(path: Path) -> Path:
     return path
 
 
-class ServerThread:
-    """uvicorn serving an app on a free loopback port, in a background thread."""
-
-    def __init__(self, app) -> None:
-        import uvicorn
-
-        self.socket = socket.socket()
-        self.socket.bind(("127.0.0.1", 0))
-        self.url = f"http://127.0.0.1:{self.socket.getsockname()[1]}/"
-        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-        self.thread = threading.Thread(target=self.server.run, args=([self.socket],))
-
-    def __enter__(self) -> ServerThread:
-        self.thread.start()
-        deadline = time.monotonic() + 30
-        while not self.server.started:
-            if time.monotonic() > deadline or not self.thread.is_alive():
-                raise RuntimeError("the record server did not start")
-            time.sleep(0.05)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.server.should_exit = True
-        self.thread.join(30)
-
-
-def chromium(fake_audio: Path, profile: Path):
-    options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
-    for flag in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-quic",
-        "--no-first-run",
-        "--window-size=1040,900",
-        "--autoplay-policy=no-user-gesture-required",
-        "--use-fake-ui-for-media-stream",
-        "--use-fake-device-for-media-stream",
-        f"--use-file-for-fake-audio-capture={fake_audio}%noloop",
-        f"--user-data-dir={profile}",
-    ):
-        options.add_argument(flag)
-    return webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
-
-
 def text_of(browser, element_id: str) -> str:
     return browser.find_element(By.ID, element_id).text
 
@@ -164,7 +104,7 @@ def test_recording_a_phrase_in_chromium_stores_it_and_shows_the_next(tmp_path):
     fake_audio, speech = speech_wav(tmp_path / "well_done.wav")
 
     with ServerThread(create_record_app(clips)) as server:
-        browser = chromium(fake_audio, tmp_path / "profile")
+        browser = chromium(fake_audio, tmp_path / "profile", window="1040,900")
         try:
             wait = WebDriverWait(browser, 20)
             browser.get(server.url)
