@@ -489,24 +489,30 @@ def load_labelled_texts(path: str | os.PathLike | None = None) -> list[tuple[str
             if set(DATASET_FIELDS) <= fields:
                 return [(p.text, p.label) for p in load_dataset(file)]
             if not {"text", "label"} <= fields:
-                got = ",".join(reader.fieldnames or ()) or "none"
+                header = list(reader.fieldnames or ())
                 raise LexiconError(
-                    f"{file}: need the columns text,label (or the dataset's "
-                    f"{','.join(DATASET_FIELDS)}), got {got}"
+                    f"{file}: header {header} lacks the columns text,label (or the dataset's "
+                    f"{','.join(DATASET_FIELDS)}); the first line must name them"
                 )
             rows = list(reader)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise LexiconError(f"{file}: not a UTF-8 CSV file ({exc})") from exc
-    pairs = []
+    pairs, problems = [], []
     for number, row in enumerate(rows, 2):
         text = (row["text"] or "").strip()
         label = LABEL_WORDS.get((row["label"] or "").strip().lower())
-        if not text or label is None:
-            raise LexiconError(
-                f"{file}, line {number}: need a text and a label 1, -1, positive or negative, "
-                f"got {row['text']!r}, {row['label']!r}"
+        if label is None:
+            problems.append(
+                f"line {number}: label must be 1 or -1 (or positive, negative), "
+                f"got {row['label']!r}"
             )
-        pairs.append((text, label))
+        elif not text:
+            problems.append(f"line {number}: empty text")
+        else:
+            pairs.append((text, label))
+    if problems:
+        more = f"; and {len(problems) - 5} more" if problems[5:] else ""
+        raise LexiconError(f"{file}: {'; '.join(problems[:5])}{more}")
     if not pairs:
         raise LexiconError(f"{file}: no phrases")
     return pairs

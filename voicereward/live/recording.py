@@ -62,7 +62,8 @@ MANIFEST_FILE = "manifest.csv"
 CLIPS_DIR = "clips"
 MANIFEST_COLUMNS = ("path", "text", "label", "voice", "condition")
 """The columns of :func:`voicereward.reward.evaluation.read_manifest` (not imported from
-there: that module loads the calibration code)."""
+there at load: that module loads the calibration code; its manifest reading is imported when
+a folder is opened)."""
 VOICE = "me"
 CONDITION = "mic"
 
@@ -95,43 +96,12 @@ def dataset_prompts() -> list[Prompt]:
 
 
 def read_prompts(path: str | os.PathLike) -> list[Prompt]:
-    """The phrases of a CSV with columns ``text,label`` (label 1 or -1; other columns are
-    ignored); every problem is reported with its line number."""
-    file = Path(path)
-    if not file.is_file():
-        raise UserError(f"phrase file {file} not found")
-    try:
-        with file.open(newline="", encoding="utf-8-sig") as handle:
-            reader = csv.DictReader(handle)
-            header = [name.strip() for name in reader.fieldnames or ()]
-            if "text" not in header or "label" not in header:
-                raise UserError(
-                    f"{file}: header {header} lacks the columns text,label; the first line "
-                    "must name them (e.g. text,label)"
-                )
-            prompts, problems = [], []
-            for line, row in enumerate(reader, 2):
-                row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
-                try:
-                    label = float(row["label"])
-                except ValueError:
-                    label = float("nan")
-                if label not in (1.0, -1.0):
-                    problems.append(f"line {line}: label must be 1 or -1, got {row['label']!r}")
-                elif not row["text"]:
-                    problems.append(f"line {line}: empty text")
-                else:
-                    prompts.append(Prompt(row["text"], int(label)))
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{file} is not UTF-8 text ({exc.reason}); save it as UTF-8") from exc
-    except csv.Error as exc:
-        raise UserError(f"{file} is not a readable CSV ({exc})") from exc
-    if problems:
-        more = f"; and {len(problems) - 5} more" if problems[5:] else ""
-        raise UserError(f"{file}: {'; '.join(problems[:5])}{more}")
-    if not prompts:
-        raise UserError(f"{file} lists no phrase")
-    return prompts
+    """The phrases of a CSV with columns ``text,label`` (label 1 or -1, or positive/negative;
+    other columns are ignored), read by :func:`voicereward.corpora.load_labelled_texts`: every
+    problem is reported with its line number."""
+    from voicereward.corpora import load_labelled_texts
+
+    return [Prompt(text, label) for text, label in load_labelled_texts(path)]
 
 
 def _label_of(value: str) -> int | None:
@@ -176,24 +146,19 @@ class ClipFolder:
         """The existing manifest's columns and rows (none yet: the five columns, no rows)."""
         if not self.manifest.exists():
             return list(MANIFEST_COLUMNS), []
+        from voicereward.reward.evaluation import read_manifest_table
+
         try:
-            with self.manifest.open(newline="", encoding="utf-8-sig") as handle:
-                reader = csv.DictReader(handle)
-                fields = [name.strip() for name in reader.fieldnames or ()]
-                missing = [c for c in MANIFEST_COLUMNS if c not in fields]
-                if missing:
-                    raise UserError(
-                        f"{self.manifest} exists and is not a manifest (its header {fields} "
-                        f"lacks {missing}); give another --out folder"
-                    )
-                rows = [
-                    {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
-                    for row in reader
-                ]
+            fields, missing, rows = read_manifest_table(self.manifest)
         except (UnicodeDecodeError, csv.Error, OSError) as exc:
             raise UserError(
                 f"cannot read {self.manifest} ({exc}); give another --out folder"
             ) from exc
+        if missing:
+            raise UserError(
+                f"{self.manifest} exists and is not a manifest (its header {fields} "
+                f"lacks {missing}); give another --out folder"
+            )
         return fields, rows
 
     # -- which phrase ------------------------------------------------------------------------

@@ -130,37 +130,52 @@ def check_audio(
     return usable, bad
 
 
-def _read_manifest_rows(manifest: Path) -> list[Clip]:
-    with manifest.open(newline="", encoding="utf-8-sig") as handle:
+def read_manifest_table(
+    manifest: str | os.PathLike,
+) -> tuple[list[str], list[str], list[dict[str, str]]]:
+    """A manifest CSV as ``(header, missing, rows)``: its column names, the
+    :data:`MANIFEST_COLUMNS` it lacks (in their order; the caller words the refusal) and its
+    rows, names and values stripped (a missing value is ``""``); shared with
+    :mod:`voicereward.live.recording`.
+
+    :raises UnicodeDecodeError, csv.Error, OSError: as the file's reading does
+    """
+    with Path(manifest).open(newline="", encoding="utf-8-sig") as handle:
         reader = csv.DictReader(handle)
         header = [name.strip() for name in reader.fieldnames or ()]
         missing = [c for c in MANIFEST_COLUMNS if c not in header]
-        if missing:
-            raise ManifestError(
-                f"manifest {manifest}: header {header} lacks column(s) {missing}; the first "
-                f"line must be {','.join(MANIFEST_COLUMNS)}"
+        rows = [
+            {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
+            for row in reader
+        ]
+    return header, missing, rows
+
+
+def _read_manifest_rows(manifest: Path) -> list[Clip]:
+    header, missing, rows = read_manifest_table(manifest)
+    if missing:
+        raise ManifestError(
+            f"manifest {manifest}: header {header} lacks column(s) {missing}; the first "
+            f"line must be {','.join(MANIFEST_COLUMNS)}"
+        )
+    clips = []
+    problems = []
+    for line, row in enumerate(rows, 2):
+        try:
+            label = float(row["label"])
+        except ValueError:
+            label = math.nan
+        audio = manifest.parent / row["path"]
+        if label not in (1.0, -1.0):
+            problems.append(f"line {line}: label must be 1 or -1, got {row['label']!r}")
+        elif not row["text"]:
+            problems.append(f"line {line}: empty text")
+        elif not row["path"] or not audio.is_file():
+            problems.append(f"line {line}: audio file {audio} not found")
+        else:
+            clips.append(
+                Clip(audio, row["text"], int(label), row["voice"] or "?", row["condition"] or "?")
             )
-        clips = []
-        problems = []
-        for line, row in enumerate(reader, 2):
-            row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
-            try:
-                label = float(row["label"])
-            except ValueError:
-                label = math.nan
-            audio = manifest.parent / row["path"]
-            if label not in (1.0, -1.0):
-                problems.append(f"line {line}: label must be 1 or -1, got {row['label']!r}")
-            elif not row["text"]:
-                problems.append(f"line {line}: empty text")
-            elif not row["path"] or not audio.is_file():
-                problems.append(f"line {line}: audio file {audio} not found")
-            else:
-                clips.append(
-                    Clip(
-                        audio, row["text"], int(label), row["voice"] or "?", row["condition"] or "?"
-                    )
-                )
     if problems:
         shown = "; ".join(problems[:5]) + (
             f"; and {len(problems) - 5} more" if problems[5:] else ""
