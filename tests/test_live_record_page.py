@@ -150,9 +150,11 @@ def test_the_page_is_served_locally_and_records_with_the_live_worklet(tmp_path):
     with _client(tmp_path) as client:
         page = client.get("/")
         assert page.status_code == 200 and "/static/record.js" in page.text
+        assert "/static/mic.js" in page.text
         assert "http" not in page.text.replace("http-equiv", "")  # nothing from elsewhere
         script = client.get("/static/record.js").text
-        assert "/static/recorder-worklet.js" in script and "/api/clip?phrase=" in script
+        assert "mic.capture(" in script and "/api/clip?phrase=" in script
+        assert "/static/recorder-worklet.js" in client.get("/static/mic.js").text
         assert client.get("/static/recorder-worklet.js").status_code == 200
 
 

@@ -36,8 +36,11 @@ def test_the_page_and_its_scripts_are_served_locally(served):
     page = client.get("/")
     assert page.status_code == 200 and "Hold to talk" in page.text
     assert "http" not in page.text.replace("http-equiv", "")  # nothing from elsewhere
+    assert "/static/mic.js" in page.text and "/static/app.js" in page.text
     script = client.get("/static/app.js")
-    assert script.status_code == 200 and "getUserMedia" in script.text
+    assert script.status_code == 200 and "mic.capture(" in script.text
+    shared = client.get("/static/mic.js")
+    assert shared.status_code == 200 and "getUserMedia" in shared.text
     assert client.get("/static/style.css").status_code == 200
     worklet = client.get("/static/recorder-worklet.js")
     assert worklet.status_code == 200 and 'registerProcessor("recorder"' in worklet.text

@@ -88,20 +88,18 @@ class Prompt:
     label: int
 
 
-def dataset_prompts() -> list[Prompt]:
-    """The feedback-phrase dataset's 100 phrases, in its order."""
-    from voicereward.corpora import load_dataset
-
-    return [Prompt(p.text, p.label) for p in load_dataset()]
-
-
-def read_prompts(path: str | os.PathLike) -> list[Prompt]:
+def read_prompts(path: str | os.PathLike | None = None) -> list[Prompt]:
     """The phrases of a CSV with columns ``text,label`` (label 1 or -1, or positive/negative;
     other columns are ignored), read by :func:`voicereward.corpora.load_labelled_texts`: every
-    problem is reported with its line number."""
+    problem is reported with its line number. ``None``: the dataset's 100 phrases, in order."""
     from voicereward.corpora import load_labelled_texts
 
     return [Prompt(text, label) for text, label in load_labelled_texts(path)]
+
+
+def dataset_prompts() -> list[Prompt]:
+    """The feedback-phrase dataset's 100 phrases, in its order."""
+    return read_prompts(None)
 
 
 def _label_of(value: str) -> int | None:

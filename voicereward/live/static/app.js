@@ -135,34 +135,13 @@ async function startRecording() {
   $("talk").disabled = false;
   showError("");
   post(`/api/hold?step=${step}`).catch(() => {});
-  recorder.ready = (async () => {
-    const stream = await navigator.mediaDevices.getUserMedia({
-      audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false },
-    });
-    const context = new AudioContext();
-    await context.audioWorklet.addModule("/static/recorder-worklet.js");
-    const source = context.createMediaStreamSource(stream);
-    const processor = new AudioWorkletNode(context, "recorder");
-    const chunks = recorder.chunks;
-    processor.port.onmessage = (e) => chunks.push(e.data);
-    source.connect(processor);
-    processor.connect(context.destination);  // keeps the node pulled; it outputs silence
-    Object.assign(recorder, { stream, context, source, processor, rate: context.sampleRate });
-    recorder.limit = setTimeout(stopRecording, 1000 * (state.max_utterance_seconds - 0.5));
-  })();
-  try { await recorder.ready; } catch (e) {
-    showError(`microphone unavailable: ${e.message}`);
-    cleanUp();
-  }
+  const problem = await mic.capture(recorder, state.max_utterance_seconds, stopRecording);
+  if (problem) { showError(problem); cleanUp(); }
 }
 
 function cleanUp() {
   if (!recorder) return;
-  clearTimeout(recorder.limit);
-  if (recorder.processor) { recorder.processor.port.onmessage = null; recorder.processor.disconnect(); }
-  if (recorder.source) recorder.source.disconnect();
-  if (recorder.stream) recorder.stream.getTracks().forEach((t) => t.stop());
-  if (recorder.context) recorder.context.close();
+  mic.close(recorder);
   recorder = null;
   $("talk").classList.remove("recording");
 }
@@ -175,9 +154,9 @@ async function stopRecording() {
   if (!recorder) return;
   const { step, chunks, rate } = recorder;
   cleanUp();
-  const samples = concatenate(chunks);
+  const samples = mic.concatenate(chunks);
   if (samples.length < rate * 0.2) { showError("too short: hold the button while you speak"); return; }
-  await sendFeedback(step, encodeWav(samples, rate), releasedAt);
+  await sendFeedback(step, mic.encodeWav(samples, rate), releasedAt);
 }
 
 async function sendFeedback(step, body, startedAt) {
@@ -202,26 +181,6 @@ function showFeedback(result, milliseconds) {
     `(speech recognition and sentiment ${Math.round(1000 * result.seconds)} ms)`;
   latency.dataset.milliseconds = String(Math.round(milliseconds));
   showError("");
-}
-
-function concatenate(chunks) {
-  const out = new Float32Array(chunks.reduce((n, c) => n + c.length, 0));
-  let offset = 0;
-  for (const c of chunks) { out.set(c, offset); offset += c.length; }
-  return out;
-}
-
-// 16-bit PCM mono WAV at the capture rate (the server resamples to 16 kHz)
-function encodeWav(samples, rate) {
-  const buffer = new ArrayBuffer(44 + 2 * samples.length);
-  const view = new DataView(buffer);
-  const text = (offset, s) => { for (let i = 0; i < s.length; i++) view.setUint8(offset + i, s.charCodeAt(i)); };
-  text(0, "RIFF"); view.setUint32(4, 36 + 2 * samples.length, true); text(8, "WAVE");
-  text(12, "fmt "); view.setUint32(16, 16, true); view.setUint16(20, 1, true); view.setUint16(22, 1, true);
-  view.setUint32(24, rate, true); view.setUint32(28, 2 * rate, true); view.setUint16(32, 2, true);
-  view.setUint16(34, 16, true); text(36, "data"); view.setUint32(40, 2 * samples.length, true);
-  samples.forEach((v, i) => view.setInt16(44 + 2 * i, Math.max(-1, Math.min(1, v)) * 32767, true));
-  return new Blob([buffer], { type: "audio/wav" });
 }
 
 // -- wiring ---------------------------------------------------------------------------------
