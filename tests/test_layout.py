@@ -15,7 +15,7 @@ import voicereward
 PACKAGE = Path(voicereward.__file__).parent
 
 LAYERS = (
-    ("errors", "text", "files", "plots", "_moved"),
+    ("errors", "text", "files", "plots", "lazy", "_moved"),
     ("resources",),
     ("corpora",),
     ("speech", "language"),  # peers: neither imports the other; reward joins them

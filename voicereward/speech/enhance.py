@@ -20,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.lazy import built_once
 from voicereward.speech.audio import SAMPLE_RATE, resample
 
 Enhancer = Callable[[np.ndarray], np.ndarray]
@@ -121,13 +122,5 @@ def _frames(samples: np.ndarray, frame_length: int) -> np.ndarray:
     return frames.reshape(n_frames, frame_length)
 
 
-_deepfilternet_instance: _DeepFilterNet | None = None
-_deepfilternet_lock = threading.Lock()
-
-
-def _deepfilternet() -> _DeepFilterNet:
-    global _deepfilternet_instance
-    with _deepfilternet_lock:
-        if _deepfilternet_instance is None:
-            _deepfilternet_instance = _DeepFilterNet()
-        return _deepfilternet_instance
+_deepfilternet = built_once(_DeepFilterNet)
+"""The one DeepFilterNet model of the process, loaded on first use."""

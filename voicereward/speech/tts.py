@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.lazy import built_once
 from voicereward.speech.audio import SAMPLE_RATE, add_noise, resample, save_audio, trim_silence
 
 DEFAULT_VOICES: tuple[str, ...] = ("en-us", "en-gb", "en-us+f3")
@@ -202,16 +203,9 @@ class _Espeak:
             )
 
 
-_engine: _Espeak | None = None
-_engine_lock = threading.Lock()
-
-
-def _espeak() -> _Espeak:
-    global _engine
-    with _engine_lock:
-        if _engine is None:
-            _engine = _Espeak()
-        return _engine
+_espeak = built_once(_Espeak)
+"""The one espeak-ng library of the process (it holds one voice at a time: :class:`_Espeak`
+locks around each call)."""
 
 
 def synthesize(
@@ -332,10 +326,11 @@ class _Piper:
 
 
 _neural_engines: dict[str, _Hibari | _Piper] = {}
+_neural_lock = threading.Lock()
 
 
 def _neural(voice: str) -> _Hibari | _Piper:
-    with _engine_lock:
+    with _neural_lock:
         if voice not in _neural_engines:
             _neural_engines[voice] = _Hibari() if voice == HIBARI_VOICE else _Piper()
         return _neural_engines[voice]

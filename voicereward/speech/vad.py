@@ -9,13 +9,13 @@ numpy arrays so that it needs neither torch nor a download.
 from __future__ import annotations
 
 import importlib.util
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.lazy import built_once
 from voicereward.speech.audio import SAMPLE_RATE
 
 FRAME_SAMPLES = 512
@@ -65,32 +65,25 @@ def speech_probabilities(audio: np.ndarray) -> np.ndarray:
     return probabilities
 
 
-_session_instance = None
-_session_lock = threading.Lock()
-
-
+@built_once
 def _session():
     """The ONNX session, created once; ``run`` is thread-safe and the state is per call."""
-    global _session_instance
-    with _session_lock:
-        if _session_instance is None:
-            # find the model file without importing silero_vad: its import loads torch and
-            # calls torch.set_num_threads(1), changing the calling thread's torch threads
-            spec = importlib.util.find_spec("silero_vad")
-            try:
-                import onnxruntime
-            except ImportError:
-                spec = None
-            if spec is None or not spec.submodule_search_locations:
-                raise UserError(
-                    "voice-activity detection needs silero-vad and onnxruntime: "
-                    "pip install silero-vad onnxruntime"
-                )
-            model = Path(spec.submodule_search_locations[0]) / "data" / "silero_vad.onnx"
-            options = onnxruntime.SessionOptions()
-            options.intra_op_num_threads = 1
-            options.inter_op_num_threads = 1
-            _session_instance = onnxruntime.InferenceSession(
-                str(model), sess_options=options, providers=["CPUExecutionProvider"]
-            )
-        return _session_instance
+    # find the model file without importing silero_vad: its import loads torch and calls
+    # torch.set_num_threads(1), changing the calling thread's torch threads
+    spec = importlib.util.find_spec("silero_vad")
+    try:
+        import onnxruntime
+    except ImportError:
+        spec = None
+    if spec is None or not spec.submodule_search_locations:
+        raise UserError(
+            "voice-activity detection needs silero-vad and onnxruntime: "
+            "pip install silero-vad onnxruntime"
+        )
+    model = Path(spec.submodule_search_locations[0]) / "data" / "silero_vad.onnx"
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = 1
+    options.inter_op_num_threads = 1
+    return onnxruntime.InferenceSession(
+        str(model), sess_options=options, providers=["CPUExecutionProvider"]
+    )
