@@ -18,11 +18,14 @@ paths of 0.1 (``voicereward.env``, ``voicereward.wrappers``, ...) still import: 
 :mod:`voicereward._moved`.
 """
 
+import functools
+
 from voicereward import _moved
 
 _moved.install()
 
 
+@functools.cache
 def _version() -> str:
     """The installed distribution's version (pyproject.toml's, the one source); from a
     checkout that is not installed (``PYTHONPATH``, ``python cli.py``), read from its
@@ -43,4 +46,9 @@ def _version() -> str:
         return project["version"] if project.get("name") == "voicereward" else "0+unknown"
 
 
-__version__ = _version()
+def __getattr__(name: str) -> str:
+    # read on first use, not at import: importlib.metadata scans the installed distributions
+    # (~40 ms), which every CLI start and every spawned worker would pay for nothing
+    if name == "__version__":
+        return _version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
