@@ -68,6 +68,7 @@ def default_app(tmp_path_factory):
     refuse or to decode an upload)."""
     folder = tmp_path_factory.mktemp("limits")
     session = LiveSession(str(folder), ScriptedListener(), SMALL, LiveOptions(wait_seconds=0))
+    session.admit_upload = lambda step: None  # as if a step waited: the size checks are tested
     return create_app(session)
 
 

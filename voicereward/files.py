@@ -10,11 +10,20 @@ from collections.abc import Iterable
 from pathlib import Path
 
 
-def write_atomic(path: str | os.PathLike, data: str | bytes) -> Path:
+class StorageError(OSError):
+    """A file or database could not be written (a full disk, a read-only folder): the
+    machine's problem, not the input's. The CLI prints it as one line and exits 1; what was
+    complete before it is kept (the files here are written atomically)."""
+
+
+def write_atomic(path: str | os.PathLike, data: str | bytes, durable: bool = True) -> Path:
     """Replace ``path`` with ``data``: readers see the old file or the new one, never half.
 
     The data goes to a temporary file beside ``path``, is fsync'ed, then renamed over it; the
-    folder is fsync'ed too so that the rename survives a crash. Text is written as UTF-8.
+    folder is fsync'ed too so that the rename survives a crash (``durable=False`` skips both
+    fsyncs, for files that are cheap to make again: the rename is still atomic, so a
+    process that dies or a disk that fills leaves no half file). Text is written as UTF-8;
+    a failed write (``ENOSPC``...) removes the temporary file and raises the ``OSError``.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -24,13 +33,15 @@ def write_atomic(path: str | os.PathLike, data: str | bytes) -> Path:
         with os.fdopen(handle, "wb") as file:
             file.write(payload)
             file.flush()
-            os.fsync(file.fileno())
+            if durable:
+                os.fsync(file.fileno())
         os.chmod(temporary, 0o644)  # mkstemp's 0600 would stick to the final file
         os.replace(temporary, target)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
-    fsync_directory(target.parent)
+    if durable:
+        fsync_directory(target.parent)
     return target
 
 

@@ -14,7 +14,9 @@ def dataset() -> None:
 
 @dataset.command("build")
 @opt.file_option(
-    "--out", help="Where to write the CSV (default: the package's corpora/feedback_phrases.csv)."
+    "--out",
+    output=True,
+    help="Where to write the CSV (default: the package's corpora/feedback_phrases.csv).",
 )
 @click.option(
     "--huliu",

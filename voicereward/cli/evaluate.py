@@ -30,11 +30,20 @@ from voicereward.cli import quiet
 @opt.speech_options
 @opt.sentiment_option
 @opt.gate_option
-@click.option("--runs", default=1, show_default=True, help="Repeat the measurement N times.")
+@click.option(
+    "--runs",
+    type=opt.count(1, opt.MAX_RUNS),
+    default=1,
+    show_default=True,
+    help="Repeat the measurement N times.",
+)
 @opt.json_option("Print the figures as JSON.")
 @click.option("--mistakes", is_flag=True, help="Also list every clip the pipeline got wrong.")
 @opt.folder_option(
-    "--plots", "plots_dir", help="Write risk_coverage.png and reliability.png into this folder."
+    "--plots",
+    "plots_dir",
+    output=True,
+    help="Write risk_coverage.png and reliability.png into this folder.",
 )
 @click.option(
     "--skip-bad",
@@ -111,6 +120,7 @@ def eval_command(
 @click.command("calibrate")
 @opt.file_option(
     "--out",
+    output=True,
     help="Where to write the calibrator JSON (default: the package's "
     "voicereward/data/calibrator.json).",
 )
@@ -118,6 +128,7 @@ def eval_command(
     "--results",
     "results_dir",
     default="eval/results/calibration",
+    output=True,
     help="Folder for report.json, reliability.png and risk_coverage.png.",
 )
 @opt.sentiment_option

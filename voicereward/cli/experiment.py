@@ -8,6 +8,8 @@ Every finished run is stored in the report folder's runs.sqlite, so a rerun resu
 
 from __future__ import annotations
 
+import math
+
 import click
 
 from voicereward.cli import options as opt
@@ -49,9 +51,12 @@ def _trained(count: int, seconds: float) -> str:
 def _level(item: str) -> float:
     """One ``--levels`` item: a nuisance level (the sweep checks that it lies in [0, 1])."""
     try:
-        return float(item)
+        level = float(item)
     except ValueError:
-        raise ValueError(f"takes numbers, got {item!r}") from None
+        level = math.nan
+    if not math.isfinite(level):
+        raise ValueError(f"takes numbers, got {item!r}")
+    return level
 
 
 def _episode_bar(runs: int, episodes: int, disable: bool = False):
@@ -95,7 +100,7 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
 )
 @click.option(
     "--snr",
-    type=float,
+    type=opt.FINITE_FLOAT,
     default=None,
     help="Voice trainer: mix white noise into every clip at this SNR in dB [default: clean].",
 )
@@ -114,7 +119,7 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
     default=0.0,
     help="Adversarial trainer: flip the sign of this share of the feedbacks (drawn per run).",
 )
-@opt.report_folder_option("experiment")
+@opt.report_folder_option("experiment", output=False)  # checked below: not for a sub-command
 @opt.report_only_option
 @opt.choice_option(
     "--backend",
@@ -163,6 +168,7 @@ def experiment_command(
     """
     if ctx.invoked_subcommand is not None:
         return
+    opt.check_output_folder(out)
     import time
     from pathlib import Path
 

@@ -17,13 +17,14 @@ from voicereward.cli import quiet
 @opt.folder_option(
     "--session",
     "session_dir",
+    output=True,
     default="live-session",
     help="Session folder: every feedback and the training state are saved here; an "
     "existing session folder is resumed.",
 )
 @click.option(
     "--feedback-budget",
-    type=click.IntRange(min=0),
+    type=click.IntRange(0, opt.MAX_EPISODES),
     default=None,
     help="Feedbacks the session asks for, one per episode from the start (Consec-VF) "
     "[new session: 100].",
@@ -31,14 +32,17 @@ from voicereward.cli import quiet
 @opt.optimizer_option(None, "Optimizer of the Q-network [new session: adam].")
 @opt.seed_option("Seed of network, env and exploration [0].", default=None)
 @click.option(
-    "--episodes", type=click.IntRange(min=1), default=None, help="Training episodes [20000]."
+    "--episodes",
+    type=click.IntRange(1, opt.MAX_EPISODES),
+    default=None,
+    help="Training episodes [20000].",
 )
 @opt.image_folder_option(
     "Real table images, one sub-folder per state, instead of rendered ones (new session)."
 )
 @click.option(
     "--wait-seconds",
-    type=click.FloatRange(min=0),
+    type=opt.finite_float(0.0, opt.MAX_WAIT_SECONDS),
     default=30.0,
     show_default=True,
     help="How long a step waits for feedback before going on without it (0: until "

@@ -4,12 +4,16 @@ Each command lives in the module of its concern (dataset, speech, sentiment, eva
 live, experiment) and is a thin wrapper: it parses options, calls the library, prints. The
 options several commands share are in :mod:`voicereward.cli.options`. Heavy imports (torch,
 faster-whisper, transformers) happen inside the commands so that ``--help`` is instant.
-Library errors that carry a user-facing message (:class:`voicereward.errors.UserError`) are
-printed as one line and exit with status 2, without a traceback. ``-q``/``-v`` set how much
-is printed besides the results (:mod:`voicereward.cli.quiet`).
+Every error is one line on stderr, without a traceback: a wrong option (click's usage errors,
+:class:`OneLineErrors`) or a library error that carries a user-facing message
+(:class:`voicereward.errors.UserError`) exits with status 2; what the environment causes (a
+full disk, an unwritable folder; :func:`voicereward.cli.options.friendly_errors`) with 1.
+``-q``/``-v`` set how much is printed besides the results (:mod:`voicereward.cli.quiet`).
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import click
 
@@ -24,7 +28,43 @@ from voicereward.cli.sentiment import sentiment
 from voicereward.cli.speech import reward_command, synth_command, transcribe_command
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _OneLineUsageError(click.ClickException):
+    """A usage error (a bad option, a missing argument) as one ``error: ...`` line."""
+
+    def __init__(self, error: click.ClickException):
+        super().__init__(" ".join(error.format_message().split()))
+        self.exit_code = error.exit_code
+        context = getattr(error, "ctx", None)
+        self.hint = f" (see '{context.command_path} --help')" if context is not None else ""
+
+    def show(self, file=None) -> None:
+        click.echo(f"error: {self.message}{self.hint}", err=True)
+
+
+@contextlib.contextmanager
+def _one_line_usage_errors():
+    try:
+        yield
+    except (click.exceptions.NoArgsIsHelpError, _OneLineUsageError):
+        raise
+    except click.ClickException as error:
+        raise _OneLineUsageError(error) from error
+
+
+class OneLineErrors(click.Group):
+    """The root group: click's usage errors, raised while any command's options are parsed
+    or while it runs, print as one line (click's own are four: usage, hint, blank, error)."""
+
+    def make_context(self, *args, **kwargs) -> click.Context:
+        with _one_line_usage_errors():
+            return super().make_context(*args, **kwargs)
+
+    def invoke(self, ctx: click.Context):
+        with _one_line_usage_errors():
+            return super().invoke(ctx)
+
+
+@click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="voicereward")
 @click.option(
     "-q",

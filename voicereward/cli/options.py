@@ -1,6 +1,13 @@
 """What several commands share, each defined once: options, their parsing, error handling.
 
-- behaviour of every command: :func:`friendly_errors`, :func:`echo_json`, :data:`SEED`;
+- behaviour of every command: the error boundary :func:`friendly_errors` (in
+  :mod:`voicereward.cli.errors`: a :class:`UserError` exits 2, an ``OSError`` or a full disk
+  1, each as one line), :func:`echo_json` (always valid JSON);
+- the checked values, in :mod:`voicereward.cli.values`: :func:`finite_float` (every float
+  option: no NaN, no infinity), :func:`count` (every count: an upper bound),
+  :class:`OutputFolder` and :class:`OutputFile` (an output path that cannot be written fails
+  while parsing, before any model loads), :data:`SEED`. Both modules' names are re-exported
+  here, so that a command reaches everything as ``opt.X``;
 - option decorators: one option, or a fixed run of options in help order (click lists options
   in the order a command's decorators stand, top to bottom). Where commands word an option's
   help differently, a factory takes the help text: the name, type and default stay one
@@ -23,14 +30,37 @@ import errno
 import functools
 import json
 import math
+import os
 import socket
-import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import click
 
 from voicereward.cli import quiet
+from voicereward.cli.errors import (  # noqa: F401 (re-exported: the commands' opt.X)
+    EXIT_BAD_INPUT,
+    EXIT_ENVIRONMENT,
+    environment_error,
+    friendly_errors,
+)
+from voicereward.cli.values import (  # noqa: F401 (re-exported: the commands' opt.X)
+    FINITE_FLOAT,
+    MAX_EPISODES,
+    MAX_IMAGES,
+    MAX_RUNS,
+    MAX_WAIT_SECONDS,
+    SEED,
+    Count,
+    FiniteFloat,
+    FiniteFloatRange,
+    OutputFile,
+    OutputFolder,
+    SeedType,
+    count,
+    finite_float,
+    output_folder_problem,
+)
 from voicereward.errors import UserError
 
 OPTIMIZERS = ("sgd", "adam", "adagrad", "adadelta")
@@ -40,23 +70,23 @@ TRAINERS = ("voice", "text", "oracle")
 # --- every command ------------------------------------------------------------------------
 
 
-def friendly_errors(func):
-    """Turn a :class:`UserError` into ``error: ...`` on stderr and exit code 2."""
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        try:
-            return func(*args, **kwargs)
-        except UserError as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(2)
-
-    return wrapper
+def json_ready(value):
+    """``value`` with every float that is not finite (NaN, infinities; numpy's too) as None
+    (JSON's null): what :func:`echo_json` prints is always valid JSON."""
+    if isinstance(value, float) or type(value).__name__ in ("float32", "float64", "float16"):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    if isinstance(value, dict):
+        return {key: json_ready(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(item) for item in value]
+    return value
 
 
 def echo_json(value, indent: int | None = None) -> None:
-    """Print ``value`` as JSON: one line, or indented for a reader."""
-    click.echo(json.dumps(value, indent=indent))
+    """Print ``value`` as JSON: one line, or indented for a reader. Never ``NaN`` or
+    ``Infinity`` (not JSON): such a number prints as null (:func:`json_ready`)."""
+    click.echo(json.dumps(json_ready(value), indent=indent, allow_nan=False))
 
 
 def choice_option(*names: str, choices: tuple[str, ...], default: str, help: str):
@@ -67,9 +97,9 @@ def choice_option(*names: str, choices: tuple[str, ...], default: str, help: str
 
 
 def range_option(*names: str, low: float, high: float, default: float, help: str):
-    """A number in [``low``, ``high``] (NaN refused by the range), its default shown."""
+    """A number in [``low``, ``high``] (NaN refused), its default shown."""
     return click.option(
-        *names, type=click.FloatRange(low, high), default=default, show_default=True, help=help
+        *names, type=finite_float(low, high), default=default, show_default=True, help=help
     )
 
 
@@ -96,39 +126,29 @@ def json_option(help: str):
     return click.option("--json", "as_json", is_flag=True, callback=_json_run, help=help)
 
 
-def file_option(*names: str, help: str):
-    """An optional path that must not be a folder: a file to read, or to write (``--out``)."""
-    return click.option(*names, type=click.Path(dir_okay=False), default=None, help=help)
+def file_option(*names: str, help: str, output: bool = False):
+    """An optional path that must not be a folder: a file to read, or to write (``output``:
+    an :class:`OutputFile`, checked while parsing)."""
+    file = OutputFile() if output else click.Path(dir_okay=False)
+    return click.option(*names, type=file, default=None, help=help)
 
 
-def folder_option(*names: str, help: str, default: str | None = None, required: bool = False):
-    """A path that must not be a file: a folder to read or write; a ``default`` is shown.
-    A ``required`` one takes no default (click would take an explicit None as given)."""
-    folder = click.Path(file_okay=False)
+def folder_option(
+    *names: str,
+    help: str,
+    default: str | None = None,
+    required: bool = False,
+    output: bool = False,
+):
+    """A path that must not be a file: a folder to read or write (``output``: an
+    :class:`OutputFolder`, checked while parsing); a ``default`` is shown. A ``required``
+    one takes no default (click would take an explicit None as given)."""
+    folder = OutputFolder() if output else click.Path(file_okay=False)
     if required:
         return click.option(*names, type=folder, required=True, help=help)
     return click.option(
         *names, type=folder, default=default, show_default=default is not None, help=help
     )
-
-
-class SeedType(click.ParamType):
-    """A seed: an integer in [0, 2**32), the range numpy, torch and the environment accept.
-    Checked while parsing, so a bad seed stops a command before it writes anything."""
-
-    name = "seed"
-
-    def convert(self, value, param, ctx) -> int:
-        try:
-            seed = int(value)
-        except (TypeError, ValueError):
-            self.fail(f"{value!r} is not an integer: give a seed from 0 to 4294967295", param, ctx)
-        if not 0 <= seed < 2**32:
-            self.fail(f"{value} is out of range: a seed is from 0 to 4294967295", param, ctx)
-        return seed
-
-
-SEED = SeedType()
 
 
 def seed_option(help: str, default: int | None = 0):
@@ -267,7 +287,7 @@ asr_option = click.option(
 )
 snap_option = click.option(
     "--snap-vocabulary",
-    type=click.FloatRange(0.0, 1.0),
+    type=finite_float(0.0, 1.0),
     default=None,
     help="Closed vocabulary (whisper only): a transcript that is not a dataset phrase becomes "
     "the phrase that sounds nearest, when within this phoneme distance (0-1, e.g. 0.3). Off "
@@ -416,20 +436,28 @@ def image_folder_option(help: str):
 
 def nuisance_option(help: str):
     """``--nuisance``: how much the rendered images vary; none given, the library's level."""
-    return click.option("--nuisance", type=click.FloatRange(0.0, 1.0), default=None, help=help)
+    return click.option("--nuisance", type=finite_float(0.0, 1.0), default=None, help=help)
 
 
 image_count_options = option_group(
     click.option(
-        "--train-images", default=200, show_default=True, help="Rendered training images per state."
+        "--train-images",
+        type=count(1, MAX_IMAGES),
+        default=200,
+        show_default=True,
+        help="Rendered training images per state.",
     ),
     click.option(
-        "--test-images", default=100, show_default=True, help="Rendered held-out images per state."
+        "--test-images",
+        type=count(1, MAX_IMAGES),
+        default=100,
+        show_default=True,
+        help="Rendered held-out images per state.",
     ),
 )
 threshold_option = click.option(
     "--threshold",
-    type=click.FloatRange(0.0, 1.0, min_open=True),
+    type=finite_float(0.0, 1.0, min_open=True),
     default=0.95,
     show_default=True,
     help="Convergence: the share of every state's images that must get the optimal action.",
@@ -450,11 +478,17 @@ task_options = option_group(
 
 def runs_option(default: int = 30, help: str = "Runs (seeds) per setting."):
     """``--runs``: seeds per cell of an experiment's grid."""
-    return click.option("--runs", default=default, show_default=True, help=help)
+    return click.option(
+        "--runs", type=count(1, MAX_RUNS), default=default, show_default=True, help=help
+    )
 
 
 episodes_option = click.option(
-    "--episodes", default=20_000, show_default=True, help="Episodes per run."
+    "--episodes",
+    type=count(1, MAX_EPISODES),
+    default=20_000,
+    show_default=True,
+    help="Episodes per run.",
 )
 
 
@@ -517,9 +551,19 @@ def eval_split_option(help: str):
 RESUMABLE = "Report folder; its runs.sqlite stores every finished run (rerun to resume)."
 
 
-def report_folder_option(default: str, help: str = RESUMABLE):
-    """``--out``: the report folder of an experiment command."""
-    return folder_option("--out", default=default, help=help)
+def report_folder_option(default: str, help: str = RESUMABLE, output: bool = True):
+    """``--out``: the report folder of an experiment command, checked while parsing
+    (``output=False``: by the command, with :func:`check_output_folder`; a group's default
+    must not be checked when a sub-command runs)."""
+    return folder_option("--out", default=default, help=help, output=output)
+
+
+def check_output_folder(path: str | os.PathLike, option: str = "--out") -> None:
+    """:func:`output_folder_problem` as click's error of ``option``, for a command to call
+    before it loads or trains anything."""
+    problem = output_folder_problem(path)
+    if problem is not None:
+        raise click.BadParameter(problem, param_hint=f"'{option}'")
 
 
 report_only_option = click.option(
@@ -529,7 +573,7 @@ parallel_options = option_group(
     click.option(
         "--workers",
         default=None,
-        type=click.IntRange(min=1),
+        type=click.IntRange(1, 4096),
         help="Local processes, each using cores/workers torch threads; 1 trains in this process "
         "[default: one per two cores].",
     ),
@@ -538,7 +582,7 @@ parallel_options = option_group(
     click.option(
         "--batch-size",
         default=None,
-        type=click.IntRange(min=1),
+        type=click.IntRange(1, 1_000_000),
         help="At most this many runs of one optimizer trained together as one batched ensemble "
         "[default: 150, so each optimizer's runs of the paper's grid or the sweep train "
         "together].",

@@ -18,6 +18,7 @@ from voicereward.cli import options as opt
     "--out",
     "out_dir",
     required=True,
+    output=True,
     help="Folder of the recordings: clips/NNNN.wav and manifest.csv (for voicereward eval "
     "--manifest); an existing one is resumed with the phrases not recorded yet.",
 )
@@ -70,6 +71,7 @@ def session_group() -> None:
 @click.argument("session_dir", type=click.Path(file_okay=False))
 @opt.file_option(
     "--out",
+    output=True,
     help="Manifest CSV to write (paths relative to it) [default: SESSION_DIR/manifest.csv].",
 )
 @click.option(

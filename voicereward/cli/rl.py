@@ -13,9 +13,16 @@ from voicereward.cli import quiet
 @opt.folder_option(
     "--out",
     required=True,
+    output=True,
     help="Folder to write <state>/<state>_NNNN.png and contact_sheet.png into.",
 )
-@click.option("--per-class", default=20, show_default=True, help="Images to render per state.")
+@click.option(
+    "--per-class",
+    type=opt.count(1, opt.MAX_IMAGES),
+    default=20,
+    show_default=True,
+    help="Images to render per state.",
+)
 @opt.seed_option("Seed that fixes the rendered images.")
 @click.option(
     "--split",
@@ -26,7 +33,11 @@ from voicereward.cli import quiet
 )
 @opt.nuisance_option("Nuisance variation, 0 (clean) to 1 (heavy); default: the environment's.")
 @click.option(
-    "--sheet-columns", default=8, show_default=True, help="Images per state on the contact sheet."
+    "--sheet-columns",
+    type=opt.count(1, 1000),
+    default=8,
+    show_default=True,
+    help="Images per state on the contact sheet.",
 )
 @opt.friendly_errors
 def images_command(
@@ -57,7 +68,13 @@ def images_command(
 @opt.optimizer_option(
     "adam", "Optimizer of the Q-network (learning rate 0.001 for all, as in Table 3)."
 )
-@click.option("--episodes", default=20_000, show_default=True, help="Training episodes.")
+@click.option(
+    "--episodes",
+    type=opt.count(1, opt.MAX_EPISODES),
+    default=20_000,
+    show_default=True,
+    help="Training episodes.",
+)
 @opt.seed_option("Seed of network, env and trainer.")
 @opt.trainer_option(
     "Who gives the feedback: voice (speech -> ASR -> sentiment), text (sentiment of the phrase "
@@ -70,11 +87,14 @@ def images_command(
 @opt.image_count_options
 @click.option(
     "--eval-every",
+    type=opt.count(0, opt.MAX_EPISODES),
     default=0,
     show_default=True,
     help="Also evaluate the greedy policy every N episodes (0: only at the end).",
 )
-@opt.folder_option("--out", help="Output folder [default: runs/<feedback>-<optimizer>-seed<seed>].")
+@opt.folder_option(
+    "--out", output=True, help="Output folder [default: runs/<feedback>-<optimizer>-seed<seed>]."
+)
 @opt.json_option("Print the JSON summary; no progress bar.")
 @opt.friendly_errors
 def train_command(
@@ -92,6 +112,8 @@ def train_command(
     as_json: bool,
 ) -> None:
     """Train the paper's interactive DQN on the table-balancing task and evaluate it."""
+    out_dir = out or f"runs/{feedback}-{optimizer}-seed{seed}"
+    opt.check_output_folder(out_dir)  # the default too, before training, not after
     import dataclasses
     import json
 
@@ -118,7 +140,6 @@ def train_command(
     bar_off = as_json or not quiet.progress()
     with tqdm(total=episodes, unit="ep", disable=bar_off, mininterval=0.5) as bar:
         result = train(config, feedback_trainer, on_episode=lambda _: bar.update(1))
-    out_dir = out or f"runs/{feedback}-{optimizer}-seed{seed}"
     paths = save_run(result, out_dir)
     summary = json.loads(paths["summary"].read_text())
     if as_json:

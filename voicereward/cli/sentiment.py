@@ -26,6 +26,7 @@ def sentiment() -> None:
 )
 @opt.file_option(
     "--out",
+    output=True,
     help="Where to write the weights (.safetensors; metadata beside it as .json). Default: the "
     "package's voicereward/data/sentiment_student.safetensors (or sentiment_head.safetensors).",
 )
@@ -85,6 +86,7 @@ def sentiment_train_command(
 @sentiment.command("llm-prompts")
 @opt.file_option(
     "--out",
+    output=True,
     help="Where to write the prompt file. Default: the package's "
     "voicereward/data/llm_prompts.json.",
 )

@@ -22,7 +22,7 @@ def usable_files(files: tuple[str, ...]) -> tuple[list[str], int]:
 
 
 @click.command("synth")
-@opt.folder_option("--out", required=True, help="Output folder.")
+@opt.folder_option("--out", required=True, output=True, help="Output folder.")
 @opt.voices_option(
     "Comma-separated or repeated voices: espeak-ng names (en-us, en-gb+f3...) and/or the "
     "neural hibari:heart and piper:joe (the latter with the piper extra). Default: the "
@@ -33,8 +33,16 @@ def usable_files(files: tuple[str, ...]) -> tuple[list[str], int]:
     "Comma-separated or repeated conditions: 'clean' and/or white-noise SNRs in dB, e.g. "
     "clean,10,5.",
 )
-@click.option("--rate", default=175, show_default=True, help="Speaking rate, words per minute.")
-@click.option("--pitch", default=50, show_default=True, help="Base pitch, 0-100.")
+@click.option(
+    "--rate",
+    type=opt.count(1, 10_000),
+    default=175,
+    show_default=True,
+    help="Speaking rate, words per minute.",
+)
+@click.option(
+    "--pitch", type=opt.count(0, 100), default=50, show_default=True, help="Base pitch, 0-100."
+)
 @opt.seed_option("Seed of the added noise.")
 @click.option(
     "--dataset",
@@ -104,7 +112,13 @@ def transcribe_command(files: tuple[str, ...], speech: opt.Speech, as_json: bool
 @click.argument("files", nargs=-1, required=True, type=click.Path())
 @opt.speech_options
 @opt.sentiment_option
-@click.option("--scale", default=1.0, show_default=True, help="Multiplier on the score.")
+@click.option(
+    "--scale",
+    type=opt.FINITE_FLOAT,
+    default=1.0,
+    show_default=True,
+    help="Multiplier on the score.",
+)
 @opt.gate_option
 @opt.json_option("One JSON object per line.")
 @opt.friendly_errors

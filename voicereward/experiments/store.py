@@ -4,23 +4,28 @@ Each run is stored the moment its batch returns, under its configuration hash
 (:func:`voicereward.experiments.grid.run_key`), in its own committed transaction with
 ``synchronous=FULL``: a crash, Ctrl-C or ``kill -9`` loses at most the batches still being
 trained, never a stored run, and a stored run is never overwritten (``INSERT OR IGNORE``:
-the key says it is the same configuration, so it is the same result up to noise). Runs of
+the key says it is the same configuration, so it is the same result up to noise). A write
+that fails (a full disk, a read-only folder) raises :class:`voicereward.files.StorageError`
+and leaves the runs stored before it as they were: rerun to resume once there is room. Runs of
 different configurations have different keys, so one store can hold several grids (e.g.
 ``--episodes 2000`` and ``20000``) without mixing them: readers ask for the keys they want.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import sqlite3
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from voicereward.files import StorageError
 from voicereward.rl.dqn import TrainResult
 
 _COLUMNS = {
@@ -106,15 +111,17 @@ class ResultStore:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._connection = sqlite3.connect(self.path, isolation_level=None, timeout=30)
-        self._connection.execute("PRAGMA journal_mode=WAL")
-        self._connection.execute("PRAGMA synchronous=FULL")
-        self._connection.execute(_SCHEMA)
+        with self._errors("open"):
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._connection = sqlite3.connect(self.path, isolation_level=None, timeout=30)
+            self._connection.execute("PRAGMA journal_mode=WAL")
+            self._connection.execute("PRAGMA synchronous=FULL")
+            self._connection.execute(_SCHEMA)
 
     def keys(self) -> set[str]:
         """Keys of every stored run."""
-        return {row[0] for row in self._connection.execute("SELECT key FROM runs")}
+        with self._errors("read"):
+            return {row[0] for row in self._connection.execute("SELECT key FROM runs")}
 
     def add(self, record: RunRecord) -> bool:
         """Store a run in its own transaction; False if its key was already stored."""
@@ -124,7 +131,7 @@ class ResultStore:
         """Store records in one transaction (e.g. one training's verdicts on each split, so
         a kill never leaves half of them); return how many were new."""
         added = 0
-        with self._transaction():
+        with self._errors("store a run in"), self._transaction():
             for record in records:
                 stored = dataclasses.replace(record, finished_at=time.time())
                 cursor = self._connection.execute(_INSERT, _row(stored))
@@ -134,7 +141,8 @@ class ResultStore:
     def get(self, keys: list[str]) -> list[RunRecord]:
         """The stored runs among ``keys``, in the order of ``keys`` (missing ones left out)."""
         wanted = set(keys)
-        rows = {row[0]: row for row in self._connection.execute(_SELECT) if row[0] in wanted}
+        with self._errors("read"):
+            rows = {row[0]: row for row in self._connection.execute(_SELECT) if row[0] in wanted}
         return [_record(rows[key]) for key in keys if key in rows]
 
     def close(self) -> None:
@@ -150,6 +158,28 @@ class ResultStore:
     def _transaction(self) -> _Transaction:
         return _Transaction(self._connection)
 
+    @contextlib.contextmanager
+    def _errors(self, doing: str) -> Iterator[None]:
+        """SQLite's and the file system's failures as one :class:`StorageError` that says
+        which store and why (a full disk: free space and rerun; nothing stored is lost)."""
+        try:
+            yield
+        except StorageError:
+            raise
+        except (sqlite3.OperationalError, OSError) as exc:
+            raise StorageError(self._message(doing, exc)) from exc
+        except sqlite3.DatabaseError as exc:
+            if type(exc) is not sqlite3.DatabaseError:  # integrity, programming: a bug
+                raise
+            raise StorageError(self._message(doing, exc)) from exc  # not a database
+
+    def _message(self, doing: str, exc: Exception) -> str:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        text = f"cannot {doing} the run store {self.path}: {why}"
+        if "full" in why.lower() or "no space" in why.lower():
+            text += " (free some disk space and rerun: the runs stored so far are kept)"
+        return text
+
 
 class _Transaction:
     """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on error)."""
@@ -162,7 +192,16 @@ class _Transaction:
         return self.connection
 
     def __exit__(self, exc_type: type | None, *_: object) -> None:
-        self.connection.execute("ROLLBACK" if exc_type else "COMMIT")
+        if exc_type is None:
+            try:
+                self.connection.execute("COMMIT")
+                return
+            except sqlite3.Error:  # a full disk can fail the commit itself: undo, then raise
+                if self.connection.in_transaction:
+                    self.connection.execute("ROLLBACK")
+                raise
+        if self.connection.in_transaction:  # SQLite may have rolled back already
+            self.connection.execute("ROLLBACK")
 
 
 def _losses_to_bytes(losses: np.ndarray) -> bytes:

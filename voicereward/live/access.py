@@ -147,14 +147,21 @@ def _machine_names() -> set[str]:
 
 
 class AccessMiddleware:
-    """ASGI middleware applying an :class:`AccessPolicy` to every HTTP request."""
+    """ASGI middleware applying an :class:`AccessPolicy` to every HTTP request; lifespan
+    events pass, every other scope (WebSocket) is refused unchecked."""
 
     def __init__(self, app: ASGIApp, policy: AccessPolicy) -> None:
         self.app, self.policy = app, policy
 
     async def __call__(self, scope: Scope, receive: Callable, send: Callable) -> None:
-        if scope["type"] != "http":
+        if scope["type"] == "lifespan":  # startup and shutdown: no client involved
             await self.app(scope, receive, send)
+            return
+        if scope["type"] != "http":
+            # no route takes a WebSocket (or any other scope): refuse it here rather than
+            # let it past the checks above unchecked, should such a route ever be added
+            if scope["type"] == "websocket":
+                await send({"type": "websocket.close", "code": 1008, "reason": "not served"})
             return
         request = Request(scope)
         refusal = self.policy.refusal(request)

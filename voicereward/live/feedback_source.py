@@ -115,12 +115,11 @@ class LiveFeedback(PageControls):
         import uvicorn
 
         from voicereward.live.access import AccessPolicy
-        from voicereward.live.server import create_app
+        from voicereward.live.server import create_app, server_config
 
         access = AccessPolicy.for_host(host)
         app = create_app(self, access=access)
-        config = uvicorn.Config(app, host=host, port=port, log_level="warning")
-        self._server = uvicorn.Server(config)
+        self._server = uvicorn.Server(server_config(app, host, port))
         self._thread = threading.Thread(target=self._server.run, name="live-page", daemon=True)
         self._thread.start()
         return access.url(host, port)
@@ -205,12 +204,21 @@ class LiveFeedback(PageControls):
         except AudioError:
             self._wait.release_hold()
             raise
-        audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+        try:
+            audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+        except OSError:  # a full disk: nothing was stored
+            self._wait.release_hold()
+            raise
         feedback = self.listener(samples, SAMPLE_RATE)
         with self._lock:
             _, applied, message = self._wait.judge(step, feedback)
             event = {"type": "feedback", "step": step, "applied": applied, "audio": audio_name}
-            self._log(event | feedback.to_dict())
+            try:
+                self._log(event | feedback.to_dict())
+            except OSError:  # not logged, so not used: drop its audio
+                self.record.drop_utterance(audio_name)
+                self._wait.release_hold()
+                raise
             if applied:
                 self.applied += 1
                 self.feedback_sum += feedback.reward
@@ -231,7 +239,7 @@ class LiveFeedback(PageControls):
             last = self._last_step
             return {
                 "status": status,
-                "error": None,
+                "error": self._wait.log_error,
                 "paused": self._wait.paused,
                 "episode": (waiting or last or {}).get("episode", 0),
                 "episodes": "?",

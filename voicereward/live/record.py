@@ -13,13 +13,16 @@ Layout of a session folder::
                         step waiting for feedback, the chart history (``torch.save``; read
                         back with ``weights_only=True``)
 
-Every file is written atomically (a temporary file, fsync, rename) or appended and fsync'ed,
-so a crash leaves the previous complete version, never a half-written one. File names are
-chosen here, never taken from the client.
+Every file is written atomically (a temporary file, fsync, rename: the audio too) or appended
+and fsync'ed, so a crash leaves the previous complete version, never a half-written one. A
+write that fails (a full disk) raises its ``OSError`` and leaves nothing behind: no
+temporary file, no partial event line (the log is cut back to where it was), no utterance
+counted. File names are chosen here, never taken from the client.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -30,11 +33,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import soundfile as sf
 import torch
 
 from voicereward.errors import UserError
 from voicereward.files import write_atomic
-from voicereward.speech.audio import save_audio
 
 CONFIG_FILE = "session.json"
 EVENTS_FILE = "events.jsonl"
@@ -82,11 +85,22 @@ class SessionRecord:
     def append_event(self, event: dict[str, Any]) -> dict[str, Any]:
         """Append one event, stamped with the wall-clock time, and fsync it; returns it."""
         stamped = {"time": datetime.now(UTC).isoformat(timespec="milliseconds"), **event}
-        line = json.dumps(stamped) + "\n"
-        with self._lock, open(self.folder / EVENTS_FILE, "a", encoding="utf-8") as file:
-            file.write(line)
-            file.flush()
-            os.fsync(file.fileno())
+        line = (json.dumps(stamped) + "\n").encode("utf-8")
+        path = self.folder / EVENTS_FILE
+        with self._lock, open(path, "ab") as file:
+            end = file.seek(0, os.SEEK_END)
+            try:
+                file.write(line)
+                file.flush()
+                os.fsync(file.fileno())
+            except OSError:
+                # a full disk: cut off what part of the line got in, so that the log holds
+                # only whole events (and this one is not replayed as if it was logged)
+                with contextlib.suppress(OSError):
+                    os.ftruncate(file.fileno(), end)
+                    if end == 0:  # the log it was to start
+                        path.unlink()
+                raise
         return stamped
 
     def _repair_torn_line(self) -> None:
@@ -122,16 +136,34 @@ class SessionRecord:
     # -- audio ------------------------------------------------------------------------------
 
     def save_utterance(self, samples: np.ndarray, sample_rate: int) -> str:
-        """Store one utterance under the next free number; returns its path in the folder."""
+        """Store one utterance under the next free number, atomically (16-bit PCM WAV, as
+        :func:`voicereward.speech.audio.save_audio` writes); returns its path in the folder.
+        When the write fails nothing is left and nothing counted."""
+        data = wav_bytes(samples, sample_rate)
         with self._lock:
-            name = f"{AUDIO_DIR}/{self._next_audio:06d}.wav"
+            number = self._next_audio
             self._next_audio += 1
             self.utterances += 1
-        path = self.folder / name
-        save_audio(path, samples, sample_rate)
-        with open(path, "rb+") as file:
-            os.fsync(file.fileno())
+        name = f"{AUDIO_DIR}/{number:06d}.wav"
+        try:
+            write_atomic(self.folder / name, data)
+        except BaseException:
+            self._forget(number)
+            raise
         return name
+
+    def _forget(self, number: int) -> None:
+        with self._lock:
+            self.utterances -= 1
+            if self._next_audio == number + 1:  # no later one: its number is free again
+                self._next_audio = number
+
+    def drop_utterance(self, name: str) -> None:
+        """Remove an utterance just saved whose event could not be logged."""
+        path = self.folder / name
+        if path.parent == self.folder / AUDIO_DIR and path.stem.isdigit() and path.is_file():
+            path.unlink()
+            self._forget(int(path.stem))
 
     # -- training state ---------------------------------------------------------------------
 
@@ -150,6 +182,14 @@ class SessionRecord:
             return torch.load(path, weights_only=True)
         except Exception as exc:  # a foreign or damaged file: say which, do not guess
             raise UserError(f"cannot read the training state {path} ({exc})") from exc
+
+
+def wav_bytes(samples: np.ndarray, sample_rate: int) -> bytes:
+    """Mono samples as the bytes of a 16-bit PCM WAV file (clipped to [-1, 1])."""
+    buffer = io.BytesIO()
+    clipped = np.clip(np.asarray(samples, dtype=np.float64), -1.0, 1.0)
+    sf.write(buffer, clipped, sample_rate, subtype="PCM_16", format="WAV")
+    return buffer.getvalue()
 
 
 def read_events(folder: str | os.PathLike) -> Iterator[dict[str, Any]]:

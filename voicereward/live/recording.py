@@ -40,7 +40,7 @@ import numpy as np
 import soundfile as sf
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
-from starlette.requests import Request
+from starlette.requests import ClientDisconnect, Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Route
 
@@ -48,13 +48,18 @@ from voicereward.errors import UserError
 from voicereward.files import write_atomic
 from voicereward.live.access import AccessPolicy
 from voicereward.live.server import (
+    MAX_CONCURRENT_UPLOADS,
     MAX_UPLOAD_BYTES,
     STATIC_DIR,
     UploadNotAudio,
+    UploadsBusy,
+    UploadSlots,
     UploadTooLarge,
+    check_upload,
     local_app,
     read_upload,
     run_app,
+    write_failure,
 )
 from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
 
@@ -242,9 +247,20 @@ class ClipFolder:
                 "condition": CONDITION,
             }
             self.rows.append(row)
+            try:
+                self._write_manifest()
+            except OSError:  # a full disk: the manifest is as it was; so is the folder
+                self.rows.pop()
+                (self.folder / name).unlink(missing_ok=True)
+                raise
             self._added.append(row)
-            self._write_manifest()
         return self.state()
+
+    def admit(self, index: int) -> None:
+        """Refuse (:class:`NotAccepted`) a recording of any phrase but the one to record now:
+        what the server checks before it reads the recording."""
+        with self._lock:
+            self._admit(index)
 
     def skip(self, index: int) -> dict[str, Any]:
         """Leave phrase ``index`` for later; returns the new state."""
@@ -258,9 +274,15 @@ class ClipFolder:
         with self._lock:
             if not self._added:
                 raise NotAccepted("no clip recorded here since the server started to undo")
-            row = self._added.pop()
-            self.rows = [r for r in self.rows if r is not row]
-            self._write_manifest()
+            row = self._added[-1]
+            kept = [r for r in self.rows if r is not row]
+            rows, self.rows = self.rows, kept
+            try:
+                self._write_manifest()
+            except OSError:  # a full disk: nothing changed
+                self.rows = rows
+                raise
+            self._added.pop()
             if _CLIP_NAME.fullmatch(row["path"]):  # a name chosen here, never another file
                 (self.folder / row["path"]).unlink(missing_ok=True)
             self._skipped.clear()
@@ -323,11 +345,14 @@ def create_record_app(
     clips: ClipFolder,
     access: AccessPolicy | None = None,
     max_upload_bytes: int = MAX_UPLOAD_BYTES,
+    max_uploads: int = MAX_CONCURRENT_UPLOADS,
 ) -> Starlette:
     """The recording page's app over ``clips``.
 
     :param access: who may use it (default: a server on 127.0.0.1, no token)
+    :param max_uploads: recordings read and decoded at once; more are refused with 429
     """
+    slots = UploadSlots(max_uploads)
 
     async def page(request: Request) -> Response:
         return FileResponse(STATIC_DIR / "record.html")
@@ -337,10 +362,16 @@ def create_record_app(
         return JSONResponse(data, headers={"Cache-Control": "no-store"})
 
     async def clip(request: Request) -> Response:
+        # judged on its headers (type, size, phrase) before its body is read
         try:
             index = _phrase_of(request)
-            body = await read_upload(request, max_upload_bytes)
-            return JSONResponse(await run_in_threadpool(clips.add, index, body))
+            check_upload(request, max_upload_bytes)
+            clips.admit(index)
+            async with slots.slot():
+                body = await read_upload(request, max_upload_bytes)
+                return JSONResponse(await run_in_threadpool(clips.add, index, body))
+        except UploadsBusy as exc:
+            return JSONResponse({"error": str(exc)}, status_code=429, headers={"Retry-After": "1"})
         except UploadNotAudio as exc:
             return _error(str(exc), 415)
         except UploadTooLarge as exc:
@@ -349,6 +380,10 @@ def create_record_app(
             return _error(str(exc), 409)
         except UserError as exc:  # AudioError included
             return _error(f"not saved: {exc}", 400)
+        except ClientDisconnect:
+            return Response(status_code=400)
+        except OSError as exc:  # a full disk
+            return write_failure(exc)
 
     async def skip(request: Request) -> Response:
         try:
@@ -363,6 +398,8 @@ def create_record_app(
             return JSONResponse(await run_in_threadpool(clips.undo))
         except NotAccepted as exc:
             return _error(str(exc), 409)
+        except OSError as exc:
+            return write_failure(exc)
 
     return local_app(
         [

@@ -17,12 +17,22 @@ read in full, and in duration and decoded size before they are decoded; anything
 audio is refused with a message the page shows; nothing the client sends names a file (audio
 file names are chosen by :class:`voicereward.live.record.SessionRecord`, images are looked up
 by integer index).
+
+Judged before buffered: an upload's type, step, declared size and the session's caps are
+checked on its headers, and at most :data:`MAX_CONCURRENT_UPLOADS` uploads are read and
+decoded at a time (the others are refused at once with 429), so the uploads in memory are
+bounded by about ``MAX_CONCURRENT_UPLOADS x 12 MB`` (a 4 MB body, its copy and its decoded
+samples) whatever the number of clients. Connections (timeouts, caps per address and in all,
+a log a flood cannot fill) are guarded by :mod:`voicereward.live.connections`. A write that
+fails (a full disk) is answered with a JSON error, 507 for no space left, 500 otherwise.
 """
 
 from __future__ import annotations
 
+import errno
 import io
 import logging
+from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from functools import lru_cache
 
@@ -30,7 +40,7 @@ from PIL import Image
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
 from starlette.middleware import Middleware
-from starlette.requests import Request
+from starlette.requests import ClientDisconnect, Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
@@ -38,6 +48,7 @@ from starlette.staticfiles import StaticFiles
 from voicereward import resources
 from voicereward.errors import UserError
 from voicereward.live.access import AccessMiddleware, AccessPolicy
+from voicereward.live.connections import ConnectionLimits, guarded_protocol, quiet_repeats
 from voicereward.live.session import LiveSession, NotAccepted
 
 log = logging.getLogger(__name__)
@@ -52,8 +63,58 @@ UPLOAD_TYPES = ("audio/", "application/octet-stream")
 cross-site form or ``text/plain`` POST, sent without a CORS preflight, is refused."""
 
 
+MAX_CONCURRENT_UPLOADS = 4
+"""Uploads read and decoded at the same time; more are refused at once (429)."""
+
+
 class UploadTooLarge(UserError):
     """The request body is over the upload limit."""
+
+
+class UploadsBusy(UserError):
+    """Every upload slot is taken (answer 429)."""
+
+
+class UploadSlots:
+    """At most ``size`` uploads read and decoded at once, the others refused rather than
+    queued (a queue would hold their connections and, once read, their bodies). Used on the
+    event loop only, so a counter is enough."""
+
+    def __init__(self, size: int = MAX_CONCURRENT_UPLOADS) -> None:
+        if size < 1:
+            raise ValueError("at least one upload slot")
+        self.size, self.taken = size, 0
+
+    @asynccontextmanager
+    async def slot(self) -> AsyncIterator[None]:
+        """Hold a slot for the body's reading and decoding; :class:`UploadsBusy` if none."""
+        if self.taken >= self.size:
+            raise UploadsBusy(
+                f"{self.taken} uploads are being read already, the most this server takes at "
+                "once: send it again in a moment"
+            )
+        self.taken += 1
+        try:
+            yield
+        finally:
+            self.taken -= 1
+
+
+def write_failure(exc: OSError) -> JSONResponse:
+    """The answer to a write that failed: 507 for a full disk (or quota), 500 otherwise;
+    nothing half-written is left (every file is written atomically)."""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        message = "the server's disk is full: nothing was saved; free some space and try again"
+        status = 507
+    else:
+        message = f"the server could not save it ({exc.strerror or exc}): nothing was saved"
+        status = 500
+    log.warning("a write failed: %s", exc)
+    return JSONResponse({"error": message}, status_code=status)
+
+
+def _busy(exc: UploadsBusy) -> JSONResponse:
+    return JSONResponse({"error": str(exc)}, status_code=429, headers={"Retry-After": "1"})
 
 
 def _error(message: str, status: int) -> JSONResponse:
@@ -68,11 +129,21 @@ def _step_of(request: Request) -> int:
         raise UserError("the request needs ?step=<the waiting step's number>") from exc
 
 
-async def _read_capped(request: Request, limit: int) -> bytes:
-    """The request body, refusing it as soon as it exceeds ``limit`` bytes."""
+def _check_declared_size(request: Request, limit: int) -> None:
+    """Refuse an upload whose ``Content-Length`` is over ``limit`` (or not a number)."""
     declared = request.headers.get("content-length")
-    if declared is not None and declared.isdigit() and int(declared) > limit:
+    if declared is None:
+        return  # chunked: cut off at the limit while it is read
+    if not declared.strip().isdigit():
+        raise UploadTooLarge(f"the upload declares a Content-Length of {declared!r}")
+    if int(declared) > limit:
         raise UploadTooLarge(f"the upload is {int(declared):,} bytes; the limit is {limit:,}")
+
+
+async def _read_capped(request: Request, limit: int) -> bytes:
+    """The request body, refusing it unread when it declares more than ``limit`` bytes and as
+    soon as it exceeds them; :class:`ClientDisconnect` when the client goes (or is cut off)."""
+    _check_declared_size(request, limit)
     body = bytearray()
     async for chunk in request.stream():
         body += chunk
@@ -94,11 +165,20 @@ def _check_upload_type(request: Request) -> None:
         )
 
 
+def check_upload(request: Request, limit: int = MAX_UPLOAD_BYTES) -> None:
+    """The checks of an upload that need only its headers: :class:`UploadNotAudio` for a
+    declared non-audio type (answer 415), :class:`UploadTooLarge` for a declared size over
+    ``limit`` (answer 413)."""
+    _check_upload_type(request)
+    _check_declared_size(request, limit)
+
+
 async def read_upload(request: Request, limit: int = MAX_UPLOAD_BYTES) -> bytes:
     """An audio upload's bytes, checked as the live page's are: :class:`UploadNotAudio` for
     a declared non-audio type (answer 415), :class:`UploadTooLarge` over ``limit`` bytes,
-    refused before it is read in full (answer 413). Decoding it is the caller's business."""
-    _check_upload_type(request)
+    refused before it is read in full (answer 413). Decoding it is the caller's business;
+    so is holding an :class:`UploadSlots` slot while it reads and decodes."""
+    check_upload(request, limit)
     return await _read_capped(request, limit)
 
 
@@ -113,23 +193,53 @@ def local_app(routes: list, access: AccessPolicy | None = None, lifespan=None) -
     )
 
 
-def run_app(app: Starlette, host: str, port: int) -> None:
-    """Serve ``app`` with uvicorn until Ctrl+C."""
+def server_config(app: Starlette, host: str, port: int, limits: ConnectionLimits | None = None):
+    """The ``uvicorn.Config`` of a page: uvicorn's h11 protocol guarded by
+    :mod:`voicereward.live.connections` (deadlines for heads and bodies, connection caps),
+    uvicorn's own keep-alive timeout, head size limit and backlog, and a log that drops
+    repeated lines."""
     import uvicorn
 
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    limits = (limits or ConnectionLimits()).fitted_to_descriptors()
+    config = uvicorn.Config(
+        app,
+        host=host,
+        port=port,
+        log_level="warning",
+        http=guarded_protocol(limits),
+        ws="none",  # no WebSocket route; the access middleware refuses the scope anyway
+        timeout_keep_alive=limits.keep_alive_seconds,
+        h11_max_incomplete_event_size=limits.max_header_bytes,
+        backlog=limits.backlog,
+        # not uvicorn's limit_concurrency: see voicereward.live.connections
+    )
+    quiet_repeats()  # after Config, which (re)configures uvicorn's loggers
+    return config
+
+
+def run_app(app: Starlette, host: str, port: int, limits: ConnectionLimits | None = None) -> None:
+    """Serve ``app`` with uvicorn until Ctrl+C (see :func:`server_config`)."""
+    import uvicorn
+
+    uvicorn.Server(server_config(app, host, port, limits)).run()
 
 
 def create_app(
     session: LiveSession,
     max_upload_bytes: int = MAX_UPLOAD_BYTES,
     access: AccessPolicy | None = None,
+    max_uploads: int = MAX_CONCURRENT_UPLOADS,
 ) -> Starlette:
     """The Starlette app serving ``session``; it starts the session's training thread on
     startup and stops it (saving the state) on shutdown.
 
     :param access: who may use it (default: a server on 127.0.0.1, no token)
+    :param max_uploads: uploads read and decoded at once; more are refused with 429
     """
+    slots = UploadSlots(max_uploads)
+    # the session's checks of an upload that need no body (LiveSession: the step waits, the
+    # caps leave room); a session without it is judged once its upload is decoded
+    precheck = getattr(session, "admit_upload", None)
 
     @lru_cache(maxsize=256)
     def png_of(index: int) -> bytes:
@@ -151,20 +261,31 @@ def create_app(
         return Response(data, media_type="image/png", headers={"Cache-Control": "max-age=3600"})
 
     async def feedback(request: Request) -> Response:
+        # everything that needs no body is judged first, the body is read last
         try:
             _check_upload_type(request)
         except UploadNotAudio as exc:
             return _error(str(exc), 415)
         try:
             step = _step_of(request)
-            body = await _read_capped(request, max_upload_bytes)
-            result = await run_in_threadpool(session.give_feedback, step, body)
+            _check_declared_size(request, max_upload_bytes)
+            if precheck is not None:
+                precheck(step)
+            async with slots.slot():
+                body = await _read_capped(request, max_upload_bytes)
+                result = await run_in_threadpool(session.give_feedback, step, body)
+        except UploadsBusy as exc:
+            return _busy(exc)
         except UploadTooLarge as exc:
             return _error(str(exc), 413)
         except NotAccepted as exc:  # not the waiting step, or too many recordings
             return _error(str(exc), 409)
         except UserError as exc:  # AudioError included: not audio, empty, too long
             return _error(f"not usable as feedback: {exc}", 400)
+        except ClientDisconnect:  # gone, or cut off by the body deadline: nobody to answer
+            return Response(status_code=400)
+        except OSError as exc:  # the audio or the event could not be written
+            return write_failure(exc)
         return JSONResponse(result.to_dict())
 
     async def hold(request: Request) -> Response:
@@ -178,7 +299,11 @@ def create_app(
             step = _step_of(request)
         except UserError as exc:
             return _error(str(exc), 400)
-        if not await run_in_threadpool(session.skip, step):
+        try:
+            skipped = await run_in_threadpool(session.skip, step)
+        except OSError as exc:  # the skip could not be logged: the step still waits
+            return write_failure(exc)
+        if not skipped:
             return _error(f"step {step} is not waiting for feedback", 409)
         return JSONResponse({"skipped": step})
 
@@ -219,11 +344,13 @@ def serve(
     host: str = "127.0.0.1",
     port: int = 8000,
     access: AccessPolicy | None = None,
+    limits: ConnectionLimits | None = None,
 ) -> None:
     """Run the page with uvicorn until Ctrl+C; the session's state is saved on the way out.
 
     :param access: default :meth:`AccessPolicy.for_host` (a random token off loopback; its
         :meth:`AccessPolicy.url` is the address to open)
+    :param limits: timeouts and connection caps (default :class:`ConnectionLimits`)
     """
     access = access or AccessPolicy.for_host(host)
-    run_app(create_app(session, access=access), host, port)
+    run_app(create_app(session, access=access), host, port, limits)

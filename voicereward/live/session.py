@@ -27,16 +27,22 @@ audio before it is used; the training state is checkpointed when a step starts w
 loaded and a step that was waiting is resolved by the log if its feedback, skip or timeout
 was logged (the update is replayed exactly: the RNG states are in the checkpoint), or waits
 again. So nothing a person said is lost, and a resumed session goes on where it stopped.
+
+**A full disk** is not a crash: an upload whose audio or event cannot be written is refused
+with its ``OSError`` (the page's server answers 507) and leaves nothing behind; when the
+training state cannot be saved the training thread stalls (status ``stalled``, the reason in
+``error``), retries every :data:`~voicereward.live.checkpoints.SAVE_RETRY_SECONDS`, and
+goes on once it could save, from where it was: it never trains ahead of what is saved
+(:mod:`voicereward.live.checkpoints` holds the saving, restoring and stalling).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from itertools import pairwise
 from typing import Any
 
@@ -44,6 +50,7 @@ import numpy as np
 import torch
 
 from voicereward.errors import UserError
+from voicereward.live.checkpoints import CONFIG_VERSION, Checkpoints, Counters
 from voicereward.live.record import SessionRecord
 from voicereward.live.waiting import FeedbackResult, PageControls, StepWait
 from voicereward.reward.pipeline import Feedback
@@ -52,7 +59,6 @@ from voicereward.rl.dqn import (
     NetworkConfig,
     QNetwork,
     make_optimizer,
-    save_checkpoint,
     sync_target,
 )
 from voicereward.rl.env import (
@@ -69,8 +75,6 @@ from voicereward.rl.td import transition_loss
 from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
 
 log = logging.getLogger(__name__)
-
-CONFIG_VERSION = 1
 
 Listener = Callable[[np.ndarray, int], Feedback]
 """Turns an utterance (16 kHz mono float32 samples, rate) into a :class:`Feedback` record;
@@ -176,35 +180,11 @@ class Transition:
         return asdict(self) | {"action_name": ACTIONS[self.action]}
 
 
-@dataclass
-class Counters:
-    """The training progress that a checkpoint stores besides the tensors.
-
-    ``steps`` counts transitions learnt from (= gradient updates); ``episode`` is the index
-    of the current (or next) episode; ``pending`` is the transition waiting for feedback.
-    """
-
-    episode: int = 0
-    t: int = 0
-    steps: int = 0
-    in_episode: bool = False
-    obs: int = 0
-    feedback_applied: int = 0
-    feedback_sum: float = 0.0
-    total_reward: float = 0.0
-    episode_loss_sum: float = 0.0
-    episode_loss_count: int = 0
-    episode_losses: list[float] = field(default_factory=list)
-    evaluations: list[dict[str, Any]] = field(default_factory=list)
-    pending: dict[str, Any] | None = None
-    last: dict[str, Any] | None = None
-
-
 class NotAccepted(UserError):
     """An upload the session does not take: its step is not waiting, or a cap is reached."""
 
 
-class LiveSession(PageControls):
+class LiveSession(Checkpoints, PageControls):
     """A DQN that learns from a person's voice, one transition at a time, in its own thread.
 
     :param folder: the session folder (created, or resumed when it holds a session)
@@ -255,6 +235,7 @@ class LiveSession(PageControls):
         self._lock = self._wait.lock
         self._status = "paused" if self.options.start_paused else "starting"
         self._error: str | None = None
+        self._stalled_from: str | None = None  # the status before a save failed
         self._heard_for_step = 0  # utterances stored for the waiting step
         self._last_feedback: dict[str, Any] | None = None
         self._thread: threading.Thread | None = None
@@ -298,7 +279,12 @@ class LiveSession(PageControls):
         with self._lock:
             self._admit(step)  # it may have stopped waiting while the audio was decoded
             self._heard_for_step += 1
-            audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+            try:
+                audio_name = self.record.save_utterance(samples, SAMPLE_RATE)
+            except OSError:  # a full disk: nothing was stored; the step still waits
+                self._heard_for_step -= 1
+                self._wait.release_hold()
+                raise
         feedback = self.listener(samples, SAMPLE_RATE)
         with self._lock:
             waiting, applied, message = self._wait.judge(step, feedback)
@@ -322,16 +308,27 @@ class LiveSession(PageControls):
                 "sentiment_model": feedback.sentiment_model,
                 "seconds": feedback.seconds,
             }
+            try:
+                logged = self.record.append_event(event)
+            except OSError:  # not logged, so not used: drop its audio, the step still waits
+                self.record.drop_utterance(audio_name)
+                self._heard_for_step -= 1
+                self._wait.release_hold()
+                raise
             if applied:  # logged before the trainer can use it
-                self._wait.resolve(self.record.append_event(event))
+                self._wait.resolve(logged)
             else:
-                self.record.append_event(event)
                 self._wait.release_hold()  # the person may speak again within the wait
             result = FeedbackResult(step, applied, feedback, audio_name, message)
             self._last_feedback = result.to_dict()
         return result
 
-    def _admit(self, step: int) -> None:
+    def admit_upload(self, step: int) -> None:
+        """Refuse (:class:`NotAccepted`) an upload for ``step`` unless that step waits and
+        the caps leave room: what the server checks before it reads the upload's body."""
+        self._admit(step, hold=False)
+
+    def _admit(self, step: int, hold: bool = True) -> None:
         """Refuse an upload for ``step`` unless it waits and the caps leave room; hold it."""
         with self._lock:
             if not self._wait.is_waiting(step):
@@ -346,7 +343,8 @@ class LiveSession(PageControls):
                     f"this session folder holds {self.record.utterances} recordings, the most "
                     "it keeps: go on with skip, or start a new --session folder"
                 )
-            self._wait.hold(step)
+            if hold:
+                self._wait.hold(step)
 
     def snapshot(self, max_points: int = 300) -> dict[str, Any]:
         """Everything the page shows, JSON-ready."""
@@ -356,7 +354,7 @@ class LiveSession(PageControls):
             accuracy = c.evaluations[-1] if c.evaluations else None
             return {
                 "status": self._status,
-                "error": self._error,
+                "error": self._error or self._wait.log_error,
                 "paused": self._wait.paused,
                 "episode": c.episode,
                 "episodes": self.config.episodes,
@@ -411,7 +409,7 @@ class LiveSession(PageControls):
                     last_checkpoint = now
             if self.counters.episode >= self.config.episodes:
                 self._evaluate()
-                save_checkpoint(self.q_network, self.record.folder / "q_network.safetensors")
+                self._durably(self._save_weights)
                 self._set_status("finished")
             else:
                 self._set_status("stopped")
@@ -420,7 +418,7 @@ class LiveSession(PageControls):
             with self._lock:
                 self._status, self._error = "error", f"{type(exc).__name__}: {exc}"
         finally:
-            self._save_checkpoint()
+            self._save_checkpoint()  # once only when stopping: a failure is reported, not raised
             torch.set_num_threads(previous_threads)
 
     def _stopped(self) -> bool:
@@ -444,6 +442,9 @@ class LiveSession(PageControls):
     def _step(self) -> None:
         """One transition of Algorithm 1, waiting for feedback where the schedule asks."""
         c, env = self.counters, self.env
+        with self._lock:
+            if self._status in ("starting", "paused") and not self._wait.paused:
+                self._status = "running"
         if not c.in_episode:
             _, info = env.reset(seed=self.config.seed if c.episode == 0 else None)
             c.obs, c.t, c.in_episode = info["image_index"], 0, True
@@ -578,54 +579,6 @@ class LiveSession(PageControls):
                     "converged": is_converged(accuracy, self.config.convergence_threshold),
                 }
             )
-
-    # -- checkpoints ------------------------------------------------------------------------
-
-    def _save_checkpoint(self) -> None:
-        env = self.env
-        with self._lock:
-            counters = dataclasses.replace(
-                self.counters,
-                episode_losses=list(self.counters.episode_losses),
-                evaluations=list(self.counters.evaluations),
-            )
-        self.record.save_checkpoint(
-            {
-                "version": CONFIG_VERSION,
-                "q_network": self.q_network.state_dict(),
-                "target_network": self.target_network.state_dict(),
-                "optimizer": self.optimizer.state_dict(),
-                "counters": asdict(counters),
-                "explore_rng": self.explore_rng.bit_generator.state,
-                "torch_rng": torch.get_rng_state(),
-                # the environment has no public state setter; these are its whole state
-                "env": {
-                    "rng": env.np_random.bit_generator.state,
-                    "state_index": env._state_index,
-                    "image_index": env._image_index,
-                    "steps": env._steps,
-                },
-            }
-        )
-
-    def _load_checkpoint(self) -> bool:
-        """Restore the saved training state, if there is one; True when it was restored."""
-        state = self.record.load_checkpoint()
-        if state is None:
-            return False
-        self.q_network.load_state_dict(state["q_network"])
-        self.target_network.load_state_dict(state["target_network"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.counters = Counters(**state["counters"])
-        self.explore_rng.bit_generator.state = state["explore_rng"]
-        torch.set_rng_state(state["torch_rng"])
-        env_state = state["env"]
-        self.env.reset()  # creates the environment's generator, then overwrite its state
-        self.env.np_random.bit_generator.state = env_state["rng"]
-        self.env._state_index = env_state["state_index"]
-        self.env._image_index = env_state["image_index"]
-        self.env._steps = env_state["steps"]
-        return True
 
 
 def _downsample(values: list[float], max_points: int) -> list[list[float]]:

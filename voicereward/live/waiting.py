@@ -31,6 +31,9 @@ from typing import Any
 
 from voicereward.reward.pipeline import Feedback
 
+LOG_RETRY_SECONDS = 2.0
+"""How often a timeout that could not be logged (a full disk) is tried again."""
+
 Log = Callable[[dict[str, Any]], dict[str, Any]]
 """Appends an event to the session folder's log and returns it as stored
 (:meth:`voicereward.live.record.SessionRecord.append_event`)."""
@@ -83,6 +86,8 @@ class StepWait:
         self._resolved = False
         self._wait_left = math.inf
         self._hold_until = 0.0
+        self.log_error: str | None = None
+        """Why the last timeout could not be logged (a full disk), None once it could."""
 
     # -- the page's side (any thread) -------------------------------------------------------
 
@@ -196,7 +201,17 @@ class StepWait:
                         self._wait_left -= now - last
                     last = now
                     if self._wait_left <= 0:
-                        self.resolve(self.log({"type": "timeout", "step": step, **self._fields}))
+                        try:
+                            event = self.log({"type": "timeout", "step": step, **self._fields})
+                        except OSError as exc:  # a full disk: the step waits on, and retries
+                            self.log_error = (
+                                f"cannot log the timeout of step {step} ({exc.strerror or exc})"
+                                f": trying again every {LOG_RETRY_SECONDS:g} s"
+                            )
+                            self._wait_left = LOG_RETRY_SECONDS
+                            continue
+                        self.log_error = None
+                        self.resolve(event)
                         break
                     self.lock.wait(timeout=min(self._wait_left, 0.2))
                 return self._outcome

@@ -475,13 +475,21 @@ def _replay_loss(
 
 
 def save_checkpoint(q_network: QNetwork, path: str | Path) -> Path:
-    """Save the Q-network's weights as safetensors, with its shape in the file's metadata."""
-    from safetensors.torch import save_file
+    """Save the Q-network's weights as safetensors, with its shape in the file's metadata,
+    atomically (:func:`voicereward.files.write_atomic`): a full disk leaves the old file or
+    none, and raises :class:`voicereward.files.StorageError`."""
+    from safetensors import SafetensorError
+    from safetensors.torch import save
+
+    from voicereward.files import StorageError, write_atomic
 
     path = Path(path)
     tensors = {k: v.detach().contiguous() for k, v in q_network.state_dict().items()}
-    save_file(tensors, str(path), metadata={"network": json.dumps(asdict(q_network.config))})
-    return path
+    try:
+        data = save(tensors, metadata={"network": json.dumps(asdict(q_network.config))})
+        return write_atomic(path, data)
+    except SafetensorError as exc:
+        raise StorageError(f"cannot write the checkpoint {path}: {exc}") from exc
 
 
 def load_checkpoint(path: str | Path) -> QNetwork:
@@ -531,6 +539,8 @@ def plot_loss_curve(result: TrainResult, path: str | Path, window: int = 200) ->
 
 def save_run(result: TrainResult, out_dir: str | Path) -> dict[str, Path]:
     """Write ``q_network.safetensors``, ``loss_curve.png`` and ``summary.json`` to a folder."""
+    from voicereward.files import write_json
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {
@@ -539,5 +549,5 @@ def save_run(result: TrainResult, out_dir: str | Path) -> dict[str, Path]:
         "summary": out_dir / "summary.json",
     }
     summary = result.summary() | {"files": {k: p.name for k, p in paths.items()}}
-    paths["summary"].write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(paths["summary"], summary)  # atomic: a full disk leaves no half summary
     return paths

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import os
+import struct
 from fractions import Fraction
 from pathlib import Path
 
@@ -39,8 +40,25 @@ polyphase filter grows with the terms: an odd rate such as 383,999 Hz (16000/383
 cost 10 s and 370 MB for a 50 ms clip. Such a rate is resampled by the nearest ratio within
 the bound instead, off by well under 0.1% (an inaudible pitch and length change)."""
 
-AudioSource = str | os.PathLike | bytes | bytearray | memoryview | np.ndarray
-"""What :func:`load_audio` accepts: a path, the bytes of an audio file, or an array."""
+READ_MARGIN = 1 << 20
+"""Bytes read beyond what a file's header declares (its chunk headers, metadata after the
+audio): a file is read through a window that ends this far past its declared audio, so that
+trailing bytes, however many, are never read."""
+
+MAX_BYTES_PER_SAMPLE = 8
+"""No encoding takes more than this per sample (64-bit float PCM): a file whose header does
+not declare its length (FLAC, Ogg, a phone's .m4a...) is read through a window of
+``max_samples`` x this plus :data:`READ_MARGIN` bytes."""
+
+MAX_WAV_CHUNKS = 1000
+"""Chunk headers walked to find a WAV's ``data`` chunk (each is 8 bytes, the rest skipped)."""
+
+MAX_OGG_PAGES = 100_000
+"""Page headers walked to find where an Ogg file's pages end (an hour of Vorbis is ~30,000)."""
+
+AudioSource = str | os.PathLike | bytes | bytearray | memoryview | np.ndarray | io.IOBase
+"""What :func:`load_audio` accepts: a path, the bytes of an audio file, a binary file object
+opened for reading, or an array."""
 
 # Integer PCM arrays are scaled by their full-scale value; other dtypes are refused.
 _PCM_FULL_SCALE = {np.dtype(np.int16): 32768.0, np.dtype(np.int32): 2147483648.0}
@@ -61,8 +79,11 @@ def load_audio(
 
     :param source: a path to an audio file (anything libsndfile reads: wav, flac, ogg...;
         other formats, such as a phone's .m4a/AAC or .webm, through FFmpeg's decoders in
-        PyAV, under the same limits), the raw bytes of such a file, or a numpy array of
-        samples, shaped ``(frames,)`` or ``(frames, channels)``, float or int16/int32 PCM.
+        PyAV, under the same limits), the raw bytes of such a file, a binary file object
+        holding one (read from its current position), or a numpy array of samples, shaped
+        ``(frames,)`` or ``(frames, channels)``, float or int16/int32 PCM. A file is read
+        no further than its header declares (plus :data:`READ_MARGIN`): bytes after its
+        audio cost neither time nor memory.
     :param sample_rate: the rate of ``source`` in Hz; required for arrays, ignored for files
         (whose header carries the rate).
     :param max_seconds: longest accepted duration; longer input raises :class:`AudioError`.
@@ -82,14 +103,21 @@ def load_audio(
             raise AudioError("an audio array needs its sample rate: pass sample_rate=<Hz>")
         mono, rate = _to_mono(_array_to_float(source)), _check_rate(sample_rate)
     elif isinstance(source, (bytes, bytearray, memoryview)):
-        file = io.BytesIO(bytes(source))
+        file = io.BytesIO(source)
         mono, rate = _read_file(file, "the audio bytes", max_seconds, max_samples)
     elif isinstance(source, (str, os.PathLike)):
         path = Path(source)
         if not path.is_file():
             what = "is not a file" if path.exists() else "not found"
             raise AudioError(f"audio file {what}: {path}")
-        mono, rate = _read_file(path, str(path), max_seconds, max_samples)
+        try:
+            with open(path, "rb") as handle:
+                mono, rate = _read_file(handle, str(path), max_seconds, max_samples)
+        except OSError as exc:
+            raise AudioError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    elif _is_binary_reader(source):
+        name = f"the audio file {getattr(source, 'name', '')}".rstrip()
+        mono, rate = _read_file(source, name, max_seconds, max_samples)
     else:
         raise AudioError(
             f"cannot read audio from a {type(source).__name__}: "
@@ -122,9 +150,15 @@ def _ratio(from_rate: int, to_rate: int) -> tuple[int, int]:
 
 
 def save_audio(path: str | os.PathLike, samples: np.ndarray, sample_rate: int = SAMPLE_RATE):
-    """Write mono audio as a 16-bit PCM WAV file (byte-for-byte deterministic)."""
+    """Write mono audio as a 16-bit PCM WAV file (byte-for-byte deterministic), atomically:
+    a full disk or a crash leaves the old file or none, never a torn one (the ``OSError``
+    is raised)."""
+    from voicereward.files import write_atomic
+
     clipped = np.clip(np.asarray(samples, dtype=np.float64), -1.0, 1.0)
-    sf.write(str(path), clipped, sample_rate, subtype="PCM_16", format="WAV")
+    buffer = io.BytesIO()
+    sf.write(buffer, clipped, sample_rate, subtype="PCM_16", format="WAV")
+    write_atomic(path, buffer.getvalue(), durable=False)
 
 
 def add_noise(audio: np.ndarray, snr_db: float, seed: int) -> np.ndarray:
@@ -182,11 +216,105 @@ def pad_silence(
     return np.concatenate([before, np.asarray(audio, dtype=np.float32), after])
 
 
-def _read_file(
-    file: Path | io.BytesIO, name: str, max_seconds: float, max_samples: int
-) -> tuple[np.ndarray, int]:
-    """Decode an audio file to mono, refusing non-audio, truncated, over-long and over-large
-    files."""
+def _is_binary_reader(source: object) -> bool:
+    """A file object that reads bytes (``open(path, "rb")``, ``io.BytesIO``, an upload)."""
+    return callable(getattr(source, "read", None)) and not isinstance(source, io.TextIOBase)
+
+
+class _Window(io.RawIOBase):
+    """A read-only view of ``file`` from its current position to at most ``limit`` bytes
+    further, counting what is read: the decoders see a file that ends there, so that bytes
+    after the audio a header declares are never read, whatever the decoder does (libsndfile
+    parses chunks after a WAV's data, Ogg looks for its last page from the end)."""
+
+    def __init__(self, file, limit: int):
+        super().__init__()
+        self._file = file
+        self._start = file.tell()
+        self._size = max(0, file.seek(0, os.SEEK_END) - self._start)
+        file.seek(self._start)
+        self._position = 0
+        self.limit = limit
+        self.bytes_read = 0
+
+    @property
+    def size(self) -> int:
+        """The length the decoders see: the file's, cut at :attr:`limit`."""
+        return min(self._size, self.limit)
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def tell(self) -> int:
+        return self._position
+
+    def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        base = {os.SEEK_SET: 0, os.SEEK_CUR: self._position, os.SEEK_END: self.size}[whence]
+        self._position = max(0, base + offset)
+        return self._position
+
+    def readinto(self, buffer) -> int:
+        count = max(0, min(len(buffer), self.size - self._position))
+        if count == 0:
+            return 0
+        self._file.seek(self._start + self._position)
+        data = self._file.read(count)
+        view = memoryview(buffer).cast("B")
+        view[: len(data)] = data
+        self._position += len(data)
+        self.bytes_read += len(data)
+        return len(data)
+
+    def read(self, size: int = -1) -> bytes:
+        size = self.size - self._position if size is None or size < 0 else size
+        buffer = bytearray(max(0, min(size, self.size - self._position)))
+        return bytes(buffer[: self.readinto(buffer)])
+
+    def head(self, count: int, at: int = 0) -> bytes:
+        """``count`` bytes at ``at``, leaving the position where it was."""
+        position = self._position
+        self.seek(at)
+        data = self.read(count)
+        self._position = position
+        return data
+
+
+def _open_window(file, name: str, max_samples: int) -> tuple[_Window, int | None]:
+    """The window a file is decoded through (:class:`_Window`), and where a WAV's ``data``
+    chunk declares its audio ends (None: not a WAV, or one whose length is not declared).
+
+    A WAV declares its audio's length in its ``data`` chunk: the window ends
+    :data:`READ_MARGIN` after it. Other files are windowed by what ``max_samples`` could
+    take in any encoding. A file object that cannot seek is read up to the window first."""
+    general = max_samples * MAX_BYTES_PER_SAMPLE + READ_MARGIN
+    seekable = getattr(file, "seekable", None)
+    try:
+        if not (callable(seekable) and seekable()):
+            file = io.BytesIO(file.read(general + 1))
+        window = _Window(file, general)
+    except (OSError, ValueError) as exc:
+        raise AudioError(f"cannot read {name}: {exc}") from exc
+    data_end = _wav_data_end(window)
+    if data_end is not None:  # past the general window, it is too long anyway
+        window.limit = min(data_end, general) + READ_MARGIN
+        return window, data_end
+    ogg_end = _ogg_end(window)
+    if ogg_end is not None:  # an Ogg stream is its pages: what follows them is not audio
+        window.limit = ogg_end
+        return window, None
+    segment_end = _matroska_segment_end(window)
+    if segment_end is not None:
+        window.limit = min(segment_end, general) + READ_MARGIN
+    return window, None
+
+
+def _read_file(file, name: str, max_seconds: float, max_samples: int) -> tuple[np.ndarray, int]:
+    """Decode an audio file (a binary file object) to mono, refusing non-audio, truncated,
+    over-long and over-large files; read no further than :func:`_open_window` allows."""
+    file, data_end = _open_window(file, name, max_samples)
     try:
         with sf.SoundFile(file) as sound:  # opening reads the header only
             rate = _check_rate(sound.samplerate)
@@ -218,13 +346,13 @@ def _read_file(
             f"{name} is truncated or corrupt: its header promises {declared_frames} frames "
             f"but only {samples.shape[0]} could be read"
         )
-    if _is_wav(file) and _wav_data_is_short(file):
+    if data_end is not None and data_end > file.size:
         raise AudioError(f"{name} is truncated: its data chunk is shorter than its header says")
     return samples.mean(axis=1), rate  # a file is always (frames, channels)
 
 
 def _read_with_ffmpeg(
-    file: Path | io.BytesIO,
+    file: _Window,
     name: str,
     max_seconds: float,
     max_samples: int,
@@ -239,10 +367,9 @@ def _read_with_ffmpeg(
         raise AudioError(
             f"{name} is not a readable audio file ({libsndfile_error})"
         ) from libsndfile_error
-    if isinstance(file, io.BytesIO):
-        file.seek(0)
+    file.seek(0)
     try:
-        with av.open(file if isinstance(file, io.BytesIO) else str(file), "r") as container:
+        with av.open(file, "r") as container:
             streams = container.streams.audio
             if not streams:
                 raise AudioError(f"{name} holds no audio stream")
@@ -287,36 +414,83 @@ def _read_with_ffmpeg(
     return np.concatenate(chunks).astype(np.float64), rate
 
 
-def _is_wav(file: Path | io.BytesIO) -> bool:
-    head = _head_bytes(file, 12)
-    return head[:4] == b"RIFF" and head[8:12] == b"WAVE"
+def _wav_data_end(file: _Window) -> int | None:
+    """Where a WAV's ``data`` chunk says its audio ends, walking the chunk headers (8 bytes
+    each, at most :data:`MAX_WAV_CHUNKS`) and skipping the chunks; None when ``file`` is not
+    a WAV or its data chunk does not declare a length.
 
-
-def _head_bytes(file: Path | io.BytesIO, count: int) -> bytes:
-    if isinstance(file, io.BytesIO):
-        return file.getvalue()[:count]
-    with open(file, "rb") as handle:
-        return handle.read(count)
-
-
-def _wav_data_is_short(file: Path | io.BytesIO) -> bool:
-    """Whether a WAV's ``data`` chunk declares more bytes than the file holds.
-
-    libsndfile silently shortens such files to what is present, so a download or copy that
-    was cut off would otherwise pass as a shorter clip.
+    An end past the end of the file is a cut-off file: libsndfile silently shortens such
+    files to what is present, so a download or copy that was cut off would otherwise pass as
+    a shorter clip.
     """
-    data = file.getvalue() if isinstance(file, io.BytesIO) else Path(file).read_bytes()
+    head = file.head(12)
+    if head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+        return None
     position = 12
-    while position + 8 <= len(data):
-        chunk_id = data[position : position + 4]
-        chunk_size = int.from_bytes(data[position + 4 : position + 8], "little")
+    for _ in range(MAX_WAV_CHUNKS):
+        header = file.head(8, position)
+        if len(header) < 8:
+            return None
+        chunk_id, chunk_size = header[:4], struct.unpack("<I", header[4:])[0]
         if chunk_id == b"data":
             # 0 and 0xFFFFFFFF mark a streamed WAV whose writer never knew the length.
-            if chunk_size in (0, 0xFFFFFFFF):
-                return False
-            return position + 8 + chunk_size > len(data)
+            return None if chunk_size in (0, 0xFFFFFFFF) else position + 8 + chunk_size
         position += 8 + chunk_size + (chunk_size & 1)
-    return False
+    return None
+
+
+def _ogg_end(file: _Window) -> int | None:
+    """Where the pages of an Ogg file (Vorbis, Opus, FLAC in Ogg) end, walking their headers
+    (each declares its length; at most :data:`MAX_OGG_PAGES`); None when ``file`` is not Ogg
+    or has more pages than that."""
+    position = pages = 0
+    while pages < MAX_OGG_PAGES:
+        header = file.head(27 + 255, position)
+        if len(header) < 27 or header[:4] != b"OggS":
+            break
+        segments = header[26]
+        if len(header) < 27 + segments:
+            break
+        position += 27 + segments + sum(header[27 : 27 + segments])
+        pages += 1
+    else:
+        return None
+    return position if pages else None
+
+
+def _matroska_segment_end(file: _Window) -> int | None:
+    """Where a Matroska/WebM file's Segment says it ends; None when ``file`` is not Matroska
+    or its Segment's size is unknown (a live recording, as a browser's MediaRecorder
+    writes)."""
+    head = file.head(4)
+    if head != b"\x1a\x45\xdf\xa3":
+        return None
+    header_size = _ebml_size(file.head(8, 4))
+    if header_size is None:
+        return None
+    size_at = 4 + header_size[1] + header_size[0]
+    if file.head(4, size_at) != b"\x18\x53\x80\x67":
+        return None
+    segment_size = _ebml_size(file.head(8, size_at + 4))
+    if segment_size is None:
+        return None
+    size, length = segment_size
+    if size == (1 << (7 * length)) - 1:  # all ones: unknown size
+        return None
+    return size_at + 4 + length + size
+
+
+def _ebml_size(data: bytes) -> tuple[int, int] | None:
+    """An EBML variable-length size at the start of ``data``: (value, bytes it takes)."""
+    if not data or data[0] == 0:
+        return None
+    length = 9 - data[0].bit_length()
+    if len(data) < length:
+        return None
+    value = data[0] & ((1 << (8 - length)) - 1)
+    for byte in data[1:length]:
+        value = (value << 8) | byte
+    return value, length
 
 
 def _array_to_float(array: np.ndarray) -> np.ndarray:

@@ -52,7 +52,8 @@ function render(s) {
   $("prompt").textContent = s.waiting
     ? `Step ${s.waiting.step} (episode ${s.waiting.episode + 1}): was that right? Hold the button and tell the robot.`
     : { finished: "Training finished.", paused: "Paused.", stopped: "Stopped.",
-        error: `Training stopped on an error: ${s.error}` }[s.status] ||
+        error: `Training stopped on an error: ${s.error}`,
+        stalled: `Training waits: ${s.error}` }[s.status] ||
       (s.feedback_remaining > 0 ? "The robot is moving…" : "No feedback left: training on its own.");
   $("talk").disabled = !s.waiting && !recorder;
   $("skip").disabled = !s.waiting;
