@@ -16,7 +16,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
 from voicereward.errors import UserError
-from voicereward.experiments.batch import BatchJob, train_batch
+from voicereward.experiments.batch import train_batch
 
 BACKENDS = ("local", "ray")
 
@@ -28,15 +28,25 @@ class _Progress:
         self.put = on_episodes
 
 
-def run_in_process(jobs: list[BatchJob], on_records: Callable, on_episodes: Callable) -> None:
+def run_in_process(
+    jobs: list[Any], on_records: Callable, on_episodes: Callable, work: Callable = train_batch
+) -> None:
     """One worker: the batches one after another in this process. Starting a pool costs
-    each spawned process the imports of torch and the project (seconds), for nothing."""
+    each spawned process the imports of torch and the project (seconds), for nothing.
+
+    ``work(job, progress)`` trains one job (every backend takes it: the grid's
+    :func:`~voicereward.experiments.batch.train_batch` by default, or the teaching study's
+    :func:`~voicereward.experiments.teach.train_teach_job`)."""
     for job in jobs:
-        on_records(train_batch(job, _Progress(on_episodes)))
+        on_records(work(job, _Progress(on_episodes)))
 
 
 def run_local(
-    jobs: list[BatchJob], workers: int, on_records: Callable, on_episodes: Callable
+    jobs: list[Any],
+    workers: int,
+    on_records: Callable,
+    on_episodes: Callable,
+    work: Callable = train_batch,
 ) -> None:
     """A process pool (spawned, so no thread state of the parent is forked) whose processes
     end with this one, even when it is killed
@@ -52,7 +62,7 @@ def run_local(
     manager.start(**orphan_guard)
     with manager, ProcessPoolExecutor(workers, mp_context=context, **orphan_guard) as pool:
         progress = manager.Queue()
-        pending = {pool.submit(train_batch, job, progress) for job in jobs}
+        pending = {pool.submit(work, job, progress) for job in jobs}
         while pending:
             done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             _drain(progress, on_episodes)
@@ -62,7 +72,11 @@ def run_local(
 
 
 def run_ray(
-    jobs: list[BatchJob], address: str | None, on_records: Callable, on_episodes: Callable
+    jobs: list[Any],
+    address: str | None,
+    on_records: Callable,
+    on_episodes: Callable,
+    work: Callable = train_batch,
 ) -> None:
     """One Ray task per batch on a cluster (``address``) or a local Ray instance."""
     try:
@@ -77,7 +91,7 @@ def run_ray(
         ray.init(address=address, log_to_driver=False)
     try:
         progress = Queue()
-        task = ray.remote(num_cpus=1)(train_batch)
+        task = ray.remote(num_cpus=1)(work)
         pending = [task.remote(job, progress) for job in jobs]
         while pending:
             done, pending = ray.wait(pending, num_returns=1, timeout=0.5)

@@ -24,6 +24,13 @@ TRAINING_MODULES = (
     "voicereward.rl.feedback",
     "voicereward.rl.ensemble",
     "voicereward.rl.fused_adadelta",
+    "voicereward.rl.credit",
+    "voicereward.rl.human",
+    "voicereward.rl.feedback_replay",
+    "voicereward.rl.q_learner",
+    "voicereward.rl.tamer",
+    "voicereward.rl.policy_shaping",
+    "voicereward.rl.teaching",
 )
 """Modules whose code decides a run's outcome (their hash is stored with each run): every
 module of :mod:`voicereward.rl` that training imports (``tests/test_experiment_fingerprint.py``

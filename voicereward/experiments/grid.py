@@ -198,7 +198,12 @@ def run_key(config: DQNConfig, source_fingerprint: dict[str, Any], eval_split: s
     nothing, so stores made before the split was an option keep their keys)."""
     if eval_split not in EVAL_SPLITS:
         raise UserError(f"unknown eval split {eval_split!r}; use one of {', '.join(EVAL_SPLITS)}")
-    fields: dict[str, Any] = {"config": asdict(config), "feedback_source": source_fingerprint}
+    config_fields = asdict(config)
+    # The task's reward mode came after the committed runs: its default ("table1", the
+    # paper's task, which those runs trained on) stays out of the hash, so their keys hold.
+    if config_fields["task"].get("reward_mode") == "table1":
+        del config_fields["task"]["reward_mode"]
+    fields: dict[str, Any] = {"config": config_fields, "feedback_source": source_fingerprint}
     if eval_split != "test":
         fields["eval_split"] = eval_split
     canonical = json.dumps(fields, sort_keys=True, default=str)

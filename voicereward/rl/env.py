@@ -3,7 +3,7 @@
 A robot and a human carry a table. Each episode starts from a random *human action state*:
 the human has lifted or lowered their end, and the robot sees the table in an image from its
 lower camera (:mod:`voicereward.rl.images`). The robot answers with one of five knee actions
-and is rewarded by Table 1 of the paper.
+and is rewarded by Table 1 of the paper (or not at all: see *Reward modes* below).
 
 **Interpretation of the paper** (it leaves the dynamics implicit; every piece below is a
 field of :class:`TableTaskConfig`):
@@ -23,6 +23,17 @@ field of :class:`TableTaskConfig`):
   ``-0.3`` on reaching any other state.
 - *Episode end*: terminated on balance; truncated after ``max_steps`` steps (default 4).
 
+**Reward modes** (:data:`REWARD_MODES`, ``TableTaskConfig.reward_mode``, or
+``gymnasium.make(ENV_ID, reward=...)``): how much the environment itself tells the learner.
+The dynamics, termination and truncation are the same in every mode; only the reward differs.
+
+- ``"table1"`` (the default): Table 1 above, the paper's task. Its reward already says at every
+  step what a trainer would say, so feedback adds little information here;
+- ``"none"``: reward 0.0 on every step. The trainer is the only teacher, as on a real robot,
+  where nobody has written a reward function and only the person knows what "balanced" means;
+- ``"sparse"``: ``rewards.target`` (+0.5) on reaching balance and 0.0 otherwise: the
+  environment says when the task is done, never what went wrong.
+
 The pure functions :func:`transition` and :func:`optimal_action` hold the whole model and
 work elementwise on numpy arrays too, so a batched trainer can step many worlds at once
 without this class.
@@ -30,7 +41,7 @@ without this class.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -51,6 +62,9 @@ ENV_ID = "voicereward/TableBalancing-v0"
 
 ACTIONS = ("downdown", "down", "keep", "up", "upup")
 """Robot knee actions, index ``i`` moves the robot's end by ``i - 2`` levels."""
+
+REWARD_MODES = ("table1", "none", "sparse")
+"""What the environment rewards (module docstring): Table 1, nothing, or only balance."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +114,9 @@ class TableTaskConfig:
     :param rewards: Table 1
     :param max_steps: steps before an unbalanced episode is truncated
     :param images: observation images
+    :param reward_mode: one of :data:`REWARD_MODES`: ``"table1"`` (``rewards`` on every
+        step), ``"none"`` (0.0 on every step) or ``"sparse"`` (``rewards.target`` on reaching
+        balance, else 0.0)
     """
 
     state_levels: tuple[int, ...] = (-2, -1, 0, 1, 2)
@@ -108,6 +125,13 @@ class TableTaskConfig:
     rewards: RewardTable = field(default_factory=RewardTable)
     max_steps: int = 4
     images: ImageConfig = field(default_factory=ImageConfig)
+    reward_mode: str = "table1"
+
+    def __post_init__(self) -> None:
+        if self.reward_mode not in REWARD_MODES:
+            raise UserError(
+                f"unknown reward mode {self.reward_mode!r}; use one of {', '.join(REWARD_MODES)}"
+            )
 
 
 def is_undefined(level: np.ndarray | int, action_level: np.ndarray | int) -> np.ndarray:
@@ -118,9 +142,9 @@ def is_undefined(level: np.ndarray | int, action_level: np.ndarray | int) -> np.
 def transition(
     level: np.ndarray | int, action_level: np.ndarray | int, task: TableTaskConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One step of the task model, elementwise.
+    """One step of the task model, elementwise, rewarded as ``task.reward_mode`` says.
 
-    :return: next level ``d'``, reward, and whether the episode terminates (balance)
+    :return: next level ``d'``, reward (float64), and whether the episode terminates (balance)
     """
     level, action_level = np.asarray(level), np.asarray(action_level)
     lowest, highest = min(task.state_levels), max(task.state_levels)
@@ -128,9 +152,14 @@ def transition(
     undefined = is_undefined(level, action_level)
     balanced = next_level == task.target_level
     rewards = task.rewards
-    reward = np.where(
-        undefined, rewards.undefined, np.where(balanced, rewards.target, rewards.non_target)
-    )
+    if task.reward_mode == "none":
+        reward = np.zeros(np.shape(balanced))
+    elif task.reward_mode == "sparse":
+        reward = np.where(balanced, float(rewards.target), 0.0)
+    else:
+        reward = np.where(
+            undefined, rewards.undefined, np.where(balanced, rewards.target, rewards.non_target)
+        )
     return next_level, reward, balanced
 
 
@@ -163,6 +192,14 @@ def optimal_action(state_index: int, task: TableTaskConfig) -> int:
     return task.action_levels.index(needed)
 
 
+def _balancing_action(state_index: int, task: TableTaskConfig) -> int | None:
+    """:func:`optimal_action`, or ``None`` where no action balances the state in one step."""
+    try:
+        return optimal_action(state_index, task)
+    except UserError:
+        return None
+
+
 def load_images(config: ImageConfig) -> TableImages:
     """The train/test images an :class:`ImageConfig` describes (rendered ones are cached)."""
     if config.folder is not None:
@@ -178,6 +215,8 @@ class TableBalancingEnv(gym.Env):
     :param images: images to use instead of loading ``task.images`` (lets many environments
         share one bank)
     :param render_mode: ``"rgb_array"`` to return the current image from :meth:`render`
+    :param reward: a reward mode of :data:`REWARD_MODES` that replaces ``task.reward_mode``
+        (so ``gymnasium.make(ENV_ID, reward="none")`` needs no task); ``None`` keeps it
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -188,8 +227,11 @@ class TableBalancingEnv(gym.Env):
         split: str = "train",
         images: TableImages | None = None,
         render_mode: str | None = None,
+        reward: str | None = None,
     ) -> None:
         self.task = task or TableTaskConfig()
+        if reward is not None:
+            self.task = replace(self.task, reward_mode=reward)  # validated by the config
         if len(self.task.state_levels) != len(STATES) or len(self.task.action_levels) != len(
             ACTIONS
         ):
@@ -202,6 +244,7 @@ class TableBalancingEnv(gym.Env):
         self.bank = self.images.train if split == "train" else self.images.test
         self._indices_by_state = [self.bank.indices_of(s) for s in range(len(STATES))]
         self._outcomes = outcome_table(self.task)
+        self._optimal = [_balancing_action(s, self.task) for s in range(len(STATES))]
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(0, 255, IMAGE_SHAPE, np.uint8)
         self.action_space = gym.spaces.Discrete(len(ACTIONS))
@@ -235,18 +278,27 @@ class TableBalancingEnv(gym.Env):
         return self._show(int(state_index)), self._info()
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Move the robot's end; observe the table, Table 1's reward, and whether it is over.
+        """Move the robot's end; observe the table, the reward mode's reward (Table 1's by
+        default), and whether it is over.
 
-        ``info`` adds ``undefined`` (the action went against the human) and
-        ``target_reached`` (the table is balanced now), which a simulated human trainer
-        uses to choose its feedback.
+        ``info`` adds ``undefined`` (the action went against the human), ``target_reached``
+        (the table is balanced now), which a simulated human trainer uses to choose its
+        feedback, and ``optimal_action``: the action index that would have balanced the state
+        this step started from (:func:`optimal_action`; ``None`` for a custom task where no
+        action balances it in one step), which a simulated trainer of actions compares with
+        the one taken.
         """
         if not self.action_space.contains(action):
             raise UserError(f"action must be an integer in 0..{len(ACTIONS) - 1}, got {action!r}")
-        next_state, reward, balanced, undefined = self._outcomes[self._state_index][int(action)]
+        start = self._state_index
+        next_state, reward, balanced, undefined = self._outcomes[start][int(action)]
         self._steps += 1
         observation = self._show(next_state)
-        info = self._info() | {"undefined": undefined, "target_reached": balanced}
+        info = self._info() | {
+            "undefined": undefined,
+            "target_reached": balanced,
+            "optimal_action": self._optimal[start],
+        }
         truncated = not balanced and self._steps >= self.task.max_steps
         return observation, reward, balanced, truncated, info
 
