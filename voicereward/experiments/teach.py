@@ -321,8 +321,10 @@ def run_teach(
         on_progress(done, total)
     if compute and todo:
         workers = workers or os.cpu_count() or 1
-        # long runs first (modes with a reward), so no worker is left with one at the end
-        todo.sort(key=lambda run: (run[0].mode == "none", run[0].name, run[1]))
+        # cheap cells first (the person as the only teacher; then the optimizers whose
+        # baselines converge soonest), so a study cut short still reports whole cells
+        cost = {"adam": 0, "adagrad": 1, "sgd": 2}
+        todo.sort(key=lambda r: (r[0].mode != "none", cost.get(r[0].optimizer, 3), r[0].name, r[1]))
         chunks = [todo[i::workers] for i in range(workers)]
         chunks = [c[j : j + 4] for c in chunks for j in range(0, len(c), 4)]
         code = training_code_fingerprint()
