@@ -14,6 +14,7 @@ import click
 
 from voicereward.cli import options as opt
 from voicereward.cli import quiet
+from voicereward.cli.teach import teach_command
 
 FEEDBACK_ERRORS_GRID = ("runs", "episodes", "optimizers", "eval_split", "workers", "batch_size")
 """The options of ``feedback-errors`` that run_feedback_errors takes as they are, by name."""
@@ -437,3 +438,6 @@ def experiment_feedback_errors_command(
     if missing:
         click.echo(f"{missing} runs are not stored yet")
     click.echo(f"wrote {report}")
+
+
+experiment_command.add_command(teach_command)

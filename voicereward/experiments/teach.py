@@ -321,10 +321,18 @@ def run_teach(
         on_progress(done, total)
     if compute and todo:
         workers = workers or os.cpu_count() or 1
-        # cheap cells first (the person as the only teacher; then the optimizers whose
-        # baselines converge soonest), so a study cut short still reports whole cells
-        cost = {"adam": 0, "adagrad": 1, "sgd": 2}
-        todo.sort(key=lambda r: (r[0].mode != "none", cost.get(r[0].optimizer, 3), r[0].name, r[1]))
+
+        # cheap cells first (the person as the only teacher on clean images, Adam's cells
+        # with a reward, the harder images, then the optimizers whose baselines take longest),
+        # so a study cut short still reports whole cells
+        def cost(run: tuple[TeachCell, int, str]) -> tuple:
+            cell = run[0]
+            optimizer = {"adam": 0, "adagrad": 1, "sgd": 2}.get(cell.optimizer, 3)
+            if cell.mode == "none":
+                return (0 if cell.nuisance == 0 else 2, 0, cell.name, run[1])
+            return (1 if optimizer == 0 else 3, optimizer, cell.name, run[1])
+
+        todo.sort(key=cost)
         chunks = [todo[i::workers] for i in range(workers)]
         chunks = [c[j : j + 4] for c in chunks for j in range(0, len(c), 4)]
         code = training_code_fingerprint()

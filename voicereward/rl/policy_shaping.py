@@ -126,14 +126,18 @@ class PolicyShapingLearner:
         with torch.no_grad():
             return torch.softmax(self.model.q_values(inputs), dim=1)
 
-    def scores(self, inputs: torch.Tensor, q_values: torch.Tensor | None = None) -> torch.Tensor:
+    def scores(
+        self, inputs: torch.Tensor, q_values: torch.Tensor | None = None, weight: float = 1.0
+    ) -> torch.Tensor:
         """Action scores whose argmax is the policy: ``log q``, plus ``log pi_Q`` where a
-        reward learner's Q-values are given (the log of Advise's product)."""
+        reward learner's Q-values are given (the log of Advise's product, the feedback's
+        factor raised to ``weight``, which anneals it once the person is silent:
+        :func:`voicereward.rl.teaching.feedback_weight`)."""
         with torch.no_grad():
             log_q = F.log_softmax(self.model.q_values(inputs), dim=1)
         if q_values is None:
             return log_q
-        return log_q + F.log_softmax(q_values / self.config.temperature, dim=1)
+        return weight * log_q + F.log_softmax(q_values / self.config.temperature, dim=1)
 
     def choose(self, scores: torch.Tensor, rng) -> int:
         """Draw the action from the policy, as Advise does: an action is tried as often as it

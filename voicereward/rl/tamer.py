@@ -17,8 +17,10 @@ feedback in a replay buffer (:mod:`voicereward.rl.feedback_replay`). Here:
 
 **TAMER+RL** (Knox & Stone 2010, "action biasing"): where the environment has a reward, a
 Q-learner learns from it as in Algorithm 1 and the agent acts on ``Q(s, a) + bias * H(s, a)``,
-so a few feedbacks steer the reward learner from the start; the bias does not fade, since
-what the person taught stays true.
+so a few feedbacks steer the reward learner from the start; once the person falls silent the
+bias is annealed (Knox & Stone anneal it too), since ``H`` learned from a hundred feedbacks
+can be wrong in a state, and a permanent bias would keep that mistake for ever while ``Q``
+learns the truth from the reward.
 """
 
 from __future__ import annotations
@@ -91,11 +93,14 @@ class TamerLearner:
         self.replay = FeedbackReplay(self.config.replay_capacity, seed)
         self.updates = 0
 
-    def scores(self, inputs: torch.Tensor, q_values: torch.Tensor | None = None) -> torch.Tensor:
-        """Action scores whose argmax is the policy: ``H``, or ``Q + bias * H`` (TAMER+RL)."""
+    def scores(
+        self, inputs: torch.Tensor, q_values: torch.Tensor | None = None, weight: float = 1.0
+    ) -> torch.Tensor:
+        """Action scores whose argmax is the policy: ``H``, or ``Q + weight * bias * H``
+        (TAMER+RL; ``weight`` anneals the bias, :func:`voicereward.rl.teaching.feedback_weight`)."""
         with torch.no_grad():
             h = self.model.q_values(inputs)
-        return h if q_values is None else q_values + self.config.bias * h
+        return h if q_values is None else q_values + weight * self.config.bias * h
 
     def choose(self, scores: torch.Tensor, rng) -> int:
         """Greedy on the scores, or (``temperature > 0``) a Boltzmann draw: an action

@@ -222,6 +222,19 @@ class _GreedyPolicy:
         self.q_values = score
 
 
+FEEDBACK_HALF_LIFE = 140
+"""Episodes after the last feedback in which its weight against the reward learner halves
+(0.995 per episode). Adam's baseline converged after 1,500-1,900 steps at nuisance 0.2 in a
+first check (seeds 0-1): the feedback learner's guidance fades over a few hundred
+episodes, early enough for the reward learner to correct a state the feedback got wrong."""
+
+
+def feedback_weight(episodes_since_feedback: int) -> float:
+    """How much the feedback learner counts against the reward learner, from 1 while the
+    person speaks down to 0 (``0.5 ** (episodes / FEEDBACK_HALF_LIFE)``)."""
+    return 0.5 ** (episodes_since_feedback / FEEDBACK_HALF_LIFE)
+
+
 def _argmax(scores: torch.Tensor, rng: np.random.Generator) -> int:
     return int(scores.argmax())
 
@@ -273,9 +286,13 @@ def teach(
             config.network,
         )
 
+    since_feedback = 0  # episodes since the last feedback was given: anneals its weight
+
     def scores(batch: torch.Tensor) -> torch.Tensor:
         q_values = q.q_values(batch) if q is not None else None
-        return q_values if learner is None else learner.scores(batch, q_values)
+        if learner is None:
+            return q_values
+        return learner.scores(batch, q_values, feedback_weight(since_feedback))
 
     policy = _GreedyPolicy(scores)
     choose = getattr(learner, "choose", None) or _argmax
@@ -320,7 +337,7 @@ def teach(
 
     def deliver(now: float, now_episode: int) -> bool:
         """Credit and learn from the feedback that has arrived; True once converged."""
-        nonlocal converged_once
+        nonlocal converged_once, since_feedback
         while pending and pending[0][0] <= now:
             _, onset, utterance = pending.popleft()
             counts["processed"] += 1
@@ -328,6 +345,7 @@ def teach(
                 counts["not_understood"] += 1
             else:
                 counts["given"] += 1
+                since_feedback = 0
                 credited = list(history)
                 # a step is judged by its outcome, shown when it ends (CreditWindow.event_weights)
                 weights = config.credit.event_weights(np.array([s.end for s in credited]), onset)
@@ -392,6 +410,7 @@ def teach(
                 obs = step.next_obs
             if converged_once and config.stop_at_convergence:
                 break
+            since_feedback += 1
             every = config.eval_every_episodes
             if config.has_reward and every and (episode + 1) % every == 0:
                 converged_once |= grade(episode + 1)
@@ -399,11 +418,15 @@ def teach(
                     break
             if not config.has_reward and counts["spoken"] >= config.feedback_budget and not pending:
                 break  # the person has said all they will: nothing more can be learned
-        # feedback still on its way at the end is delivered, as a person finishes a sentence
-        deliver(float("inf"), episode + 1)
-        train_settled(float("inf"))
-        seconds = time.perf_counter() - start_time
-        final = grade(episode + 1)
+        if converged_once and config.stop_at_convergence:
+            seconds = time.perf_counter() - start_time
+            final = True  # the run ends at the evaluation that found it converged
+        else:
+            # feedback still on its way is delivered, as a person finishes a sentence
+            deliver(float("inf"), episode + 1)
+            train_settled(float("inf"))
+            seconds = time.perf_counter() - start_time
+            final = grade(episode + 1)
     finally:
         torch.set_num_threads(previous_threads)
     return TeachResult(
