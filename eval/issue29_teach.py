@@ -12,19 +12,25 @@ import time
 from pathlib import Path
 
 from voicereward.experiments.store import ResultStore
-from voicereward.experiments.teach import default_plan, run_teach
+from voicereward.experiments.teach import TeachPlan, default_plan, run_teach
 
 
 def main() -> None:
     out = Path(sys.argv[1] if len(sys.argv) > 1 else "eval/results/teach")
-    workers = int(sys.argv[2]) if len(sys.argv) > 2 else 2
+    workers = int(sys.argv[2]) if len(sys.argv) > 2 and sys.argv[2].isdigit() else 2
     started = time.perf_counter()
 
     def progress(done: int, total: int) -> None:
         print(f"{done}/{total} runs ({time.perf_counter() - started:.0f} s)", flush=True)
 
+    plan = default_plan()
+    if "--skip-hard-images" in sys.argv:
+        # the person as the only teacher on the paper-matched images: 15 runs of policy
+        # shaping were enough to show it fails there (0 of 15); the time goes to the rest
+        cells = tuple(c for c in plan.cells if not (c.mode == "none" and c.nuisance > 0))
+        plan = TeachPlan(cells, plan.runs)
     with ResultStore(out / "runs.sqlite") as store:
-        run_teach(default_plan(), store, workers=workers, on_progress=progress, on_trainer=print)
+        run_teach(plan, store, workers=workers, on_progress=progress, on_trainer=print)
 
 
 if __name__ == "__main__":

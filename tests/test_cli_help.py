@@ -25,6 +25,7 @@ COMMANDS = {
     "experiment",
     "experiment feedback-errors",
     "experiment sweep",
+    "experiment teach",
     "images",
     "live",
     "record",

@@ -41,6 +41,21 @@ from voicereward.cli import quiet
     "Real table images, one sub-folder per state, instead of rendered ones (new session)."
 )
 @click.option(
+    "--learner",
+    type=click.Choice(["dqn", "tamer", "shaping"]),
+    default=None,
+    help="What learns from the feedback: dqn (the paper's, feedback added to the reward), "
+    "tamer or shaping (feedback learners: every step waits for feedback, credited by the "
+    "start of speech) [new session: dqn].",
+)
+@click.option(
+    "--reward",
+    type=click.Choice(["table1", "none", "sparse"]),
+    default=None,
+    help="The environment's reward: table1 (the paper's), none (the voice is the only "
+    "teacher) or sparse (only on balance) [new session: table1].",
+)
+@click.option(
     "--wait-seconds",
     type=opt.finite_float(0.0, opt.MAX_WAIT_SECONDS),
     default=30.0,
@@ -61,6 +76,8 @@ def live_command(
     seed: int | None,
     episodes: int | None,
     image_folder: str | None,
+    learner: str | None,
+    reward: str | None,
     wait_seconds: float,
     asr_engine: str,
     snap_vocabulary: float | None,
@@ -70,6 +87,7 @@ def live_command(
 
     Open the printed address, watch the robot's action, hold the button (or the space bar)
     and say how it did. Ctrl+C stops and saves; run again with the same --session to resume.
+    With --learner shaping --reward none the robot learns from your voice alone.
     """
     # a port that cannot be served fails before the models load or the session folder exists
     opt.check_port(host, port)
@@ -77,6 +95,7 @@ def live_command(
     from voicereward.live.record import SessionRecord
     from voicereward.live.server import serve
     from voicereward.live.session import LiveOptions, LiveSession, resolve_config
+    from voicereward.live.teacher import resolve_learner
     from voicereward.reward.pipeline import VoiceFeedback
     from voicereward.rl.env import ImageConfig, TableTaskConfig
 
@@ -90,17 +109,20 @@ def live_command(
         }.items()
         if value is not None
     }
-    if image_folder is not None:
-        overrides["task"] = TableTaskConfig(images=ImageConfig(folder=image_folder))
+    if image_folder is not None or reward is not None:
+        images = ImageConfig() if image_folder is None else ImageConfig(folder=image_folder)
+        overrides["task"] = TableTaskConfig(images=images, reward_mode=reward or "table1")
     # refuse contradicting settings before the models take seconds to load (a new session's
     # folder is made once they have)
     stored = SessionRecord(session_dir).load_config() if Path(session_dir).is_dir() else None
     resolve_config(stored, overrides)
+    resolve_learner(stored, learner)
     quiet.note("loading the speech and sentiment models...")
     listener = VoiceFeedback(
         asr_engine, sentiment_model, asr_options=opt.engine_options(asr_engine, snap_vocabulary)
     )
-    session = LiveSession(session_dir, listener, overrides, LiveOptions(wait_seconds=wait_seconds))
+    options = LiveOptions(wait_seconds=wait_seconds)
+    session = LiveSession(session_dir, listener, overrides, options, learner)
     counters = session.counters
     if session.resumed:
         click.echo(
@@ -108,9 +130,12 @@ def live_command(
             f"{counters.feedback_applied} of {session.budget} feedbacks given"
         )
     else:
+        taught = ""
+        if session.learner != "dqn" or session.config.task.reward_mode != "table1":
+            taught = f", learner {session.learner}, reward {session.config.task.reward_mode}"
         click.echo(
             f"new session in {session_dir} ({session.config.optimizer}, seed "
-            f"{session.config.seed}, {session.budget} feedbacks)"
+            f"{session.config.seed}, {session.budget} feedbacks{taught})"
         )
     access = AccessPolicy.for_host(host)
     if access.token is not None:

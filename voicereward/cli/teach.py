@@ -15,8 +15,9 @@ from voicereward.cli import quiet
     default="sgd,adam,adagrad",
     show_default=True,
     choices=opt.OPTIMIZERS,
-    help="The reward learner's optimizers of the reward='table1' cells (Adadelta's baseline "
-    "converges in none of 30 runs at Table 3's rate: nothing to speed up).",
+    help="Comma-separated or repeated optimizers of the reward learner in the reward='table1' "
+    "cells (Adadelta's baseline converges in none of 30 runs at Table 3's rate: nothing to "
+    "speed up).",
 )
 @click.option(
     "--budget",

@@ -1,7 +1,8 @@
 """The training state of a live session on disk, and saving it on a full disk: the
 checkpoint holds everything :class:`voicereward.live.session.LiveSession` needs to go on
 exactly where it stopped (networks, optimizer, :class:`Counters`, the RNG and environment
-states), and a save that fails stalls the training instead of killing it
+states; a feedback learner's network, optimizer and feedback replay), and a save that fails
+stalls the training instead of killing it
 (:meth:`Checkpoints._durably`): training never runs ahead of what is saved.
 """
 
@@ -19,8 +20,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from voicereward.errors import UserError
 from voicereward.files import write_atomic
 from voicereward.live.record import SessionRecord
+from voicereward.live.teacher import LiveTeacher
 from voicereward.live.waiting import StepWait
 from voicereward.rl.dqn import QNetwork
 from voicereward.rl.env import TableBalancingEnv
@@ -70,6 +73,8 @@ class Checkpoints:
     counters: Counters
     explore_rng: np.random.Generator
     env: TableBalancingEnv
+    learner: str
+    teacher: LiveTeacher | None
     _wait: StepWait
     _lock: threading.Condition
     _status: str
@@ -120,9 +125,12 @@ class Checkpoints:
 
     def _save_weights(self) -> None:
         """The trained Q-network as ``q_network.safetensors`` (the format of
-        :func:`voicereward.rl.dqn.save_checkpoint`), written atomically."""
+        :func:`voicereward.rl.dqn.save_checkpoint`), written atomically; a feedback
+        learner's network beside it (:meth:`LiveTeacher.save_weights`)."""
         from safetensors.torch import save
 
+        if self.teacher is not None:
+            self.teacher.save_weights(self.record.folder)
         network = self.q_network
         tensors = {k: v.detach().contiguous() for k, v in network.state_dict().items()}
         data = save(tensors, metadata={"network": json.dumps(asdict(network.config))})
@@ -139,6 +147,8 @@ class Checkpoints:
         self.record.save_checkpoint(
             {
                 "version": CONFIG_VERSION,
+                "learner": self.learner,
+                **({"teacher": self.teacher.state_dict()} if self.teacher is not None else {}),
                 "q_network": self.q_network.state_dict(),
                 "target_network": self.target_network.state_dict(),
                 "optimizer": self.optimizer.state_dict(),
@@ -160,6 +170,14 @@ class Checkpoints:
         state = self.record.load_checkpoint()
         if state is None:
             return False
+        trained = state.get("learner", "dqn")
+        if trained != self.learner:
+            raise UserError(
+                f"the training state in {self.record.folder} is of learner {trained}, not "
+                f"{self.learner}: resume it with --learner {trained}, or give a new --session"
+            )
+        if self.teacher is not None:
+            self.teacher.load_state_dict(state["teacher"])
         self.q_network.load_state_dict(state["q_network"])
         self.target_network.load_state_dict(state["target_network"])
         self.optimizer.load_state_dict(state["optimizer"])

@@ -15,6 +15,11 @@ the wrapper, which has been waiting in the RL loop's own thread. As in a live se
 
 The waiting is a live session's own (:class:`voicereward.live.waiting.StepWait`).
 
+**When.** Each feedback is timed as a live session times it (:mod:`voicereward.live.teacher`):
+:attr:`LiveFeedback.last_timing` says when the page showed the last step asked about and when
+the person began to speak about it, by ``time.monotonic()``, for an agent that credits
+feedback in time (:class:`voicereward.rl.agent.FeedbackAgent`); the page shows the delay.
+
 The object offers the methods the page's server calls on a session (``snapshot``,
 ``image``, ``give_feedback``, ``hold``, ``skip``, ``pause``, ``start``, ``stop``); the agent
 and its training stay the caller's.
@@ -30,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from voicereward.live.record import SessionRecord
+from voicereward.live.teacher import SpeechClock, UploadTiming
 from voicereward.live.waiting import FeedbackResult, PageControls, StepWait
 from voicereward.reward.pipeline import Feedback
 from voicereward.rl.wrappers import Step, no_feedback
@@ -98,6 +104,11 @@ class LiveFeedback(PageControls):
         self._last_feedback: dict[str, Any] | None = None
         self._server: Any = None
         self._thread: threading.Thread | None = None
+        self.speech = SpeechClock()
+        self.last_timing: dict[str, Any] | None = None
+        """The last step asked about: ``step`` (its index), ``shown`` (when the page showed
+        it), ``speech_start`` (when the person began to speak about it, None without
+        understood speech) and ``delay`` (their difference), seconds of ``time.monotonic()``."""
 
     @property
     def listener(self) -> Callable[[np.ndarray, int], Feedback]:
@@ -159,6 +170,10 @@ class LiveFeedback(PageControls):
             self._wait.until_resumed()  # paused: wait for resume first
             if self._wait.stopping:
                 return no_feedback("the live page was closed")
+            self.speech.show(step.index, -1, -1)
+            shown = self.speech.shown[-1].end
+            self.last_timing = {"step": step.index, "shown": shown, "speech_start": None}
+            self.last_timing["delay"] = None
             try:
                 outcome = self._wait.wait(step.index, view)
             finally:
@@ -192,8 +207,14 @@ class LiveFeedback(PageControls):
         """Release a waiting step without feedback; later steps get none either."""
         self._wait.stop()
 
-    def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
+    def give_feedback(
+        self, step: int, audio: bytes, timing: UploadTiming | None = None
+    ) -> FeedbackResult:
         """Hear an uploaded utterance about ``step``; apply it if that step is waiting.
+
+        ``timing`` says when the page showed the step and began to record
+        (:class:`voicereward.live.teacher.UploadTiming`): the start of speech of
+        :attr:`last_timing`.
 
         The audio is validated (:class:`AudioError` if not usable), saved, heard by the
         listener and logged before the waiting step can use it.
@@ -210,9 +231,16 @@ class LiveFeedback(PageControls):
             self._wait.release_hold()
             raise
         feedback = self.listener(samples, SAMPLE_RATE)
+        heard, onset = self.speech.clock(), self.speech.onset(samples)
         with self._lock:
-            _, applied, message = self._wait.judge(step, feedback)
+            waiting, applied, message = self._wait.judge(step, feedback)
+            timed: dict[str, Any] = {"speech_stamp": None, "delay": None}
+            if waiting:
+                clip = len(samples) / SAMPLE_RATE
+                timed = self.speech.time(step, clip, onset, timing, heard)
+            start = timed.pop("speech_start", None)
             event = {"type": "feedback", "step": step, "applied": applied, "audio": audio_name}
+            event |= timed
             try:
                 self._log(event | feedback.to_dict())
             except OSError:  # not logged, so not used: drop its audio
@@ -222,10 +250,13 @@ class LiveFeedback(PageControls):
             if applied:
                 self.applied += 1
                 self.feedback_sum += feedback.reward
+                shown = self.speech.shown[-1].end  # the page's stamp, where it sent one
+                self.last_timing = {"step": step, "shown": shown, "speech_start": start}
+                self.last_timing["delay"] = timed["delay"]
                 self._wait.resolve(feedback)
             else:
                 self._wait.release_hold()  # the person may speak again within the wait
-            result = FeedbackResult(step, applied, feedback, audio_name, message)
+            result = FeedbackResult(step, applied, feedback, audio_name, message, timed)
             self._last_feedback = result.to_dict()
         return result
 

@@ -6,7 +6,10 @@ Routes (all local; the page fetches nothing from elsewhere):
 - ``GET /api/state``: :meth:`LiveSession.snapshot` as JSON (the page polls it)
 - ``GET /api/image/<index>.png``: a training image, by its index in the image bank
 - ``POST /api/feedback?step=N``: the body is one utterance (WAV or any file libsndfile
-  reads); the answer is the transcript and the feedback value, and whether it was applied
+  reads); the answer is the transcript and the feedback value, and whether it was applied.
+  Optional ``recorded_ms_ago`` and ``shown_ms_ago`` say how long before sending the page
+  began to record and showed the step: the start of speech the feedback is credited by
+  (:mod:`voicereward.live.teacher`)
 - ``POST /api/hold?step=N``: push-to-talk was pressed: the wait's clock stops for a while
 - ``POST /api/skip?step=N``, ``POST /api/pause``, ``POST /api/resume``
 
@@ -32,6 +35,7 @@ from __future__ import annotations
 import errno
 import io
 import logging
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from functools import lru_cache
@@ -50,6 +54,7 @@ from voicereward.errors import UserError
 from voicereward.live.access import AccessMiddleware, AccessPolicy
 from voicereward.live.connections import ConnectionLimits, guarded_protocol, quiet_repeats
 from voicereward.live.session import LiveSession, NotAccepted
+from voicereward.live.teacher import UploadTiming
 
 log = logging.getLogger(__name__)
 
@@ -261,6 +266,7 @@ def create_app(
         return Response(data, media_type="image/png", headers={"Cache-Control": "max-age=3600"})
 
     async def feedback(request: Request) -> Response:
+        arrival = time.monotonic()  # what the page's ages (recorded_ms_ago...) count back from
         # everything that needs no body is judged first, the body is read last
         try:
             _check_upload_type(request)
@@ -268,12 +274,13 @@ def create_app(
             return _error(str(exc), 415)
         try:
             step = _step_of(request)
+            timing = UploadTiming.from_query(arrival, request.query_params)
             _check_declared_size(request, max_upload_bytes)
             if precheck is not None:
                 precheck(step)
             async with slots.slot():
                 body = await _read_capped(request, max_upload_bytes)
-                result = await run_in_threadpool(session.give_feedback, step, body)
+                result = await run_in_threadpool(session.give_feedback, step, body, timing)
         except UploadsBusy as exc:
             return _busy(exc)
         except UploadTooLarge as exc:

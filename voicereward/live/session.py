@@ -21,6 +21,12 @@ If every wait gets the feedback :class:`voicereward.rl.feedback.OracleTrainer` w
 session computes exactly the weights of ``dqn.train`` with the ``consec`` schedule (a test
 checks this).
 
+**Feedback learners** (``learner="tamer"`` or ``"shaping"``, :mod:`voicereward.live.teacher`):
+the robot acts from the learner, every step waits while the budget lasts, the feedback trains
+the learner (credited to the steps shown by the start of speech) instead of being added to the
+reward, and the Q-network learns from the environment's reward only where the task has one.
+Every session measures each feedback's delay from the step's end to the start of speech.
+
 **Recording and resuming** (:mod:`voicereward.live.record`): each feedback is logged with its
 audio before it is used; the training state is checkpointed when a step starts waiting
 (with that step), every ``checkpoint_seconds`` and on stop. On restart the checkpoint is
@@ -52,6 +58,7 @@ import torch
 from voicereward.errors import UserError
 from voicereward.live.checkpoints import CONFIG_VERSION, Checkpoints, Counters
 from voicereward.live.record import SessionRecord
+from voicereward.live.teacher import LiveTeacher, SpeechClock, UploadTiming, resolve_learner
 from voicereward.live.waiting import FeedbackResult, PageControls, StepWait
 from voicereward.reward.pipeline import Feedback
 from voicereward.rl.dqn import (
@@ -193,6 +200,10 @@ class LiveSession(Checkpoints, PageControls):
     :param overrides: :class:`DQNConfig` fields for a new session; for an existing one they
         must agree with the stored configuration
     :param options: waiting, limits and checkpoint cadence of this run
+    :param learner: one of :data:`~voicereward.live.teacher.LIVE_LEARNERS` for a new session
+        (default ``dqn``); an existing one must have been trained by it
+        (:mod:`voicereward.live.teacher`: with ``tamer`` or ``shaping`` every step waits for
+        feedback while the budget lasts, and feedback is credited by the start of speech)
     """
 
     def __init__(
@@ -201,12 +212,14 @@ class LiveSession(Checkpoints, PageControls):
         listener: Listener,
         overrides: dict[str, Any] | None = None,
         options: LiveOptions | None = None,
+        learner: str | None = None,
     ) -> None:
         self.record = SessionRecord(folder)
         self.listener = listener
         self.options = options or LiveOptions()
         stored = self.record.load_config()
         self.config = resolve_config(stored, overrides or {})
+        self.learner = resolve_learner(stored, learner)
         self.budget = self.config.voice_feedbacks
 
         config = self.config
@@ -222,6 +235,11 @@ class LiveSession(Checkpoints, PageControls):
         )
         # the bank is fixed: preprocess it once, as dqn.train does
         self.inputs = self.q_network.preprocess(torch.from_numpy(np.array(self.env.bank.images)))
+        self.teacher = (
+            None if self.learner == "dqn" else LiveTeacher(self.learner, self.inputs, config)
+        )
+        self.speech = SpeechClock()  # when each step was shown and each utterance began
+        self._graded_at = -1  # feedback_applied at the last grading of a teacher's policy
         self.counters = Counters()
         self.resumed = self._load_checkpoint()
 
@@ -240,7 +258,8 @@ class LiveSession(Checkpoints, PageControls):
         self._last_feedback: dict[str, Any] | None = None
         self._thread: threading.Thread | None = None
         if stored is None:  # only once the settings proved usable: a folder must reopen
-            self.record.save_config({"version": CONFIG_VERSION, "dqn": asdict(self.config)})
+            stored = {"version": CONFIG_VERSION, "dqn": asdict(self.config)}
+            self.record.save_config(stored | {"learner": self.learner})
 
     # -- control (any thread) ---------------------------------------------------------------
 
@@ -255,14 +274,19 @@ class LiveSession(Checkpoints, PageControls):
         if self._thread is not None:
             self._thread.join(timeout)
 
-    def give_feedback(self, step: int, audio: bytes) -> FeedbackResult:
+    def give_feedback(
+        self, step: int, audio: bytes, timing: UploadTiming | None = None
+    ) -> FeedbackResult:
         """Hear an uploaded utterance about the waiting ``step`` and apply it.
 
         Refused unstored (:class:`NotAccepted`) when ``step`` is not waiting or a cap on
         stored utterances is reached. The audio is validated
         (:class:`voicereward.speech.audio.AudioError` for anything that is not usable audio, too
         long or too large to decode), stored in the session folder, and turned into feedback by the
-        listener. The event is logged before the trainer can use it.
+        listener. The event is logged before the trainer can use it, with the delay from the
+        step's end to the start of speech (``timing``: what the page says of when it showed
+        the step and began to record; :class:`~voicereward.live.teacher.SpeechClock`) and,
+        for a feedback learner, the credit of each step.
         """
         self._admit(step)
         try:
@@ -286,9 +310,17 @@ class LiveSession(Checkpoints, PageControls):
                 self._wait.release_hold()
                 raise
         feedback = self.listener(samples, SAMPLE_RATE)
+        heard, onset = self.speech.clock(), self.speech.onset(samples)
         with self._lock:
             waiting, applied, message = self._wait.judge(step, feedback)
             transition = self._wait.item
+            timed = {"speech_stamp": None, "delay": None}
+            if waiting:
+                clip = len(samples) / SAMPLE_RATE
+                timed = self.speech.time(step, clip, onset, timing, heard)
+                if applied and self.teacher is not None:
+                    timed["credit"] = self.speech.weights(step, timed["speech_start"])
+            timed.pop("speech_start", None)  # the session's clock: meaningless in the log
             event = {
                 "type": "feedback",
                 "step": step,
@@ -307,6 +339,7 @@ class LiveSession(Checkpoints, PageControls):
                 "asr_engine": feedback.asr_engine,
                 "sentiment_model": feedback.sentiment_model,
                 "seconds": feedback.seconds,
+                **timed,
             }
             try:
                 logged = self.record.append_event(event)
@@ -319,7 +352,9 @@ class LiveSession(Checkpoints, PageControls):
                 self._wait.resolve(logged)
             else:
                 self._wait.release_hold()  # the person may speak again within the wait
-            result = FeedbackResult(step, applied, feedback, audio_name, message)
+            if timed["delay"] is not None:
+                self.speech.delays.append(timed["delay"])
+            result = FeedbackResult(step, applied, feedback, audio_name, message, timed)
             self._last_feedback = result.to_dict()
         return result
 
@@ -379,6 +414,10 @@ class LiveSession(Checkpoints, PageControls):
                 "seed": self.config.seed,
                 "resumed": self.resumed,
                 "max_utterance_seconds": self.options.max_utterance_seconds,
+                "learner": self.learner,
+                "reward_mode": self.config.task.reward_mode,
+                "consistency": self.teacher.consistency if self.teacher else None,
+                "delays": list(self.speech.delays),
             }
 
     def image(self, index: int) -> np.ndarray:
@@ -396,7 +435,7 @@ class LiveSession(Checkpoints, PageControls):
         try:
             if self.counters.pending is not None:
                 self._finish_pending()
-            while not self._stopped() and self.counters.episode < self.config.episodes:
+            while not self._stopped() and not self._done():
                 if self._wait_while_paused():
                     continue
                 self._step()
@@ -407,7 +446,7 @@ class LiveSession(Checkpoints, PageControls):
                 if now - last_checkpoint >= self.options.checkpoint_seconds:
                     self._save_checkpoint()
                     last_checkpoint = now
-            if self.counters.episode >= self.config.episodes:
+            if self._done():
                 self._evaluate()
                 self._durably(self._save_weights)
                 self._set_status("finished")
@@ -420,6 +459,13 @@ class LiveSession(Checkpoints, PageControls):
         finally:
             self._save_checkpoint()  # once only when stopping: a failure is reported, not raised
             torch.set_num_threads(previous_threads)
+
+    def _done(self) -> bool:
+        """All episodes run; or, where a feedback learner is the only teacher (no reward),
+        every feedback given: nothing more can be learned."""
+        c = self.counters
+        taught = self.teacher is not None and not self.teacher.has_reward
+        return c.episode >= self.config.episodes or (taught and c.feedback_applied >= self.budget)
 
     def _stopped(self) -> bool:
         with self._lock:
@@ -451,7 +497,9 @@ class LiveSession(Checkpoints, PageControls):
             c.episode_loss_sum, c.episode_loss_count = 0.0, 0
         # epsilon-greedy; these Q-values are also the prediction the gradient step trains
         q_values = self.q_network.q_values(self.inputs[c.obs : c.obs + 1])
-        if self.explore_rng.random() < self.config.epsilon:
+        if self.teacher is not None:  # the feedback learner's choice (voicereward.live.teacher)
+            action = self.teacher.act(self.inputs, c.obs, self.q_network, self.explore_rng)
+        elif self.explore_rng.random() < self.config.epsilon:
             action = int(self.explore_rng.integers(len(STATES)))
         else:
             action = int(q_values.argmax())
@@ -471,7 +519,8 @@ class LiveSession(Checkpoints, PageControls):
             target_reached=info["target_reached"],
             undefined=info["undefined"],
         )
-        if c.t == 0 and c.feedback_applied < self.budget:
+        # Consec-VF waits on each episode's first step; a feedback learner on every step
+        if c.feedback_applied < self.budget and (c.t == 0 or self.teacher is not None):
             c.pending = asdict(transition)
             self._save_checkpoint()
             resolution = self._await(transition)
@@ -504,9 +553,11 @@ class LiveSession(Checkpoints, PageControls):
 
     def _await(self, transition: Transition) -> dict[str, Any] | None:
         """Wait for the step's feedback, skip or timeout; None when the session stops."""
-        self._evaluate()
+        if self.teacher is None or self._graded_at != self.counters.feedback_applied:
+            self._evaluate()
         with self._lock:
             self._heard_for_step = 0
+            self.speech.show(transition.step, transition.obs, transition.action)
             try:
                 fields = {"episode": transition.episode}  # in the skip and timeout events
                 return self._wait.wait(transition.step, transition, fields, self._show_wait)
@@ -520,12 +571,51 @@ class LiveSession(Checkpoints, PageControls):
     def _learn(
         self, transition: Transition, q_values: torch.Tensor, resolution: dict[str, Any] | None
     ) -> None:
-        """Add the feedback, take one TD step, move the counters (steps 3-6 of Algorithm 1)."""
+        """Add the feedback, take one TD step, move the counters (steps 3-6 of Algorithm 1);
+        a feedback learner learns from the feedback instead, the TD step on the environment's
+        reward only where it has one."""
         c = self.counters
         reward = transition.env_reward
         value = resolution.get("reward") if resolution and resolution.get("applied") else None
-        if value is not None:
-            reward += value
+        loss_value = None
+        if self.teacher is not None:
+            if value is not None:
+                self.teacher.apply(resolution)
+            if self.teacher.has_reward:
+                loss_value = self._td_step(transition, q_values, reward)
+        else:
+            if value is not None:
+                reward += value
+            loss_value = self._td_step(transition, q_values, reward)
+        with self._lock:
+            c.pending = None
+            c.steps += 1
+            c.t += 1
+            c.total_reward += reward
+            if loss_value is not None:
+                c.episode_loss_sum += loss_value
+                c.episode_loss_count += 1
+            if value is not None:
+                c.feedback_applied += 1
+                c.feedback_sum += value
+            c.last = transition.view() | {
+                "feedback": value,
+                "reward": reward,
+                "loss": loss_value,
+                "resolution": resolution["type"] if resolution else None,
+            }
+            if c.steps % self.config.target_sync_steps == 0:
+                sync_target(self.target_network, self.q_network)
+            if transition.terminated or transition.truncated:
+                if c.episode_loss_count:
+                    c.episode_losses.append(c.episode_loss_sum / c.episode_loss_count)
+                c.episode += 1
+                c.in_episode = False
+            else:
+                c.obs = transition.next_obs
+
+    def _td_step(self, transition: Transition, q_values: torch.Tensor, reward: float) -> float:
+        """One gradient step of the Q-network on the transition's TD error; the loss."""
         next_input = self.inputs[transition.next_obs : transition.next_obs + 1]
         loss = transition_loss(
             q_values,
@@ -539,36 +629,16 @@ class LiveSession(Checkpoints, PageControls):
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
-        loss_value = loss.item()
-        with self._lock:
-            c.pending = None
-            c.steps += 1
-            c.t += 1
-            c.total_reward += reward
-            c.episode_loss_sum += loss_value
-            c.episode_loss_count += 1
-            if value is not None:
-                c.feedback_applied += 1
-                c.feedback_sum += value
-            c.last = transition.view() | {
-                "feedback": value,
-                "reward": reward,
-                "loss": loss_value,
-                "resolution": resolution["type"] if resolution else None,
-            }
-            if c.steps % self.config.target_sync_steps == 0:
-                sync_target(self.target_network, self.q_network)
-            if transition.terminated or transition.truncated:
-                c.episode_losses.append(c.episode_loss_sum / c.episode_loss_count)
-                c.episode += 1
-                c.in_episode = False
-            else:
-                c.obs = transition.next_obs
+        return loss.item()
 
     def _evaluate(self) -> None:
         """Greedy-policy accuracy on the held-out images, appended to the chart history."""
-        test = self.images.test
-        accuracy = state_accuracy(self.q_network, test.images, test.labels, self.config.task)
+        test, task = self.images.test, self.config.task
+        if self.teacher is None:
+            accuracy = state_accuracy(self.q_network, test.images, test.labels, task)
+        else:
+            accuracy = self.teacher.accuracy(self.q_network, test, task)
+            self._graded_at = self.counters.feedback_applied
         with self._lock:
             self.counters.evaluations.append(
                 {

@@ -26,7 +26,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from voicereward.reward.pipeline import Feedback
@@ -48,6 +48,9 @@ class FeedbackResult:
     feedback: Feedback
     audio: str
     message: str
+    timing: dict[str, Any] = field(default_factory=dict)
+    """When the speech began (``delay`` after the step's end, ``speech_stamp``) and, for a
+    feedback learner, the ``credit`` of each step (:mod:`voicereward.live.teacher`)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -56,6 +59,7 @@ class FeedbackResult:
             "audio": self.audio,
             "message": self.message,
             **self.feedback.to_dict(),
+            **self.timing,
         }
 
 

@@ -8,6 +8,7 @@ const POLL_MS = 250;
 let state = null;          // the last /api/state answer
 let recorder = null;       // the recording in progress, see startRecording()
 let shownImages = {};      // img element id -> image index shown
+let shown = { step: null, at: 0 };  // the waiting step on screen, since performance.now() `at`
 
 // -- server calls -------------------------------------------------------------------------
 
@@ -39,7 +40,10 @@ function render(s) {
     ? `waiting for feedback (${Math.ceil(s.wait_left)} s)` : s.status;
   status.className = `status ${s.status}`;
   $("run-info").textContent = `${s.optimizer}, seed ${s.seed}, ${s.episodes} episodes` +
+    (s.learner && s.learner !== "dqn" ? `, learner ${s.learner}` : "") +
+    (s.reward_mode && s.reward_mode !== "table1" ? `, reward ${s.reward_mode}` : "") +
     (s.resumed ? ", resumed" : "");
+  if (s.waiting && s.waiting.step !== shown.step) shown = { step: s.waiting.step, at: performance.now() };
   const step = s.waiting || s.last_step;
   if (step) {
     setImage("image-before", step.obs);
@@ -153,17 +157,23 @@ async function stopRecording() {
   const releasedAt = performance.now();
   try { await recorder.ready; } catch (e) { return; }
   if (!recorder) return;
-  const { step, chunks, rate } = recorder;
+  const { step, chunks, rate, clip } = recorder;
   cleanUp();
   const samples = mic.concatenate(chunks);
   if (samples.length < rate * 0.2) { showError("too short: hold the button while you speak"); return; }
-  await sendFeedback(step, mic.encodeWav(samples, rate), releasedAt);
+  await sendFeedback(step, mic.encodeWav(samples, rate), releasedAt, clip.origin);
 }
 
-async function sendFeedback(step, body, startedAt) {
+// The upload says how long ago (by this page's clock) the step was shown and the recording
+// began: the server credits the feedback by the start of speech, not by its arrival.
+async function sendFeedback(step, body, startedAt, recordedAt = null) {
   $("feedback-message").textContent = "listening…";
+  const now = performance.now();
+  let query = `step=${step}`;
+  if (recordedAt !== null) query += `&recorded_ms_ago=${Math.max(0, Math.round(now - recordedAt))}`;
+  if (shown.step === step) query += `&shown_ms_ago=${Math.max(0, Math.round(now - shown.at))}`;
   try {
-    const result = await post(`/api/feedback?step=${step}`, body, { "Content-Type": "audio/wav" });
+    const result = await post(`/api/feedback?${query}`, body, { "Content-Type": "audio/wav" });
     showFeedback(result, performance.now() - startedAt);
   } catch (e) {
     $("feedback-message").textContent = "";
@@ -181,6 +191,17 @@ function showFeedback(result, milliseconds) {
   latency.textContent = `shown ${Math.round(milliseconds)} ms after you let go ` +
     `(speech recognition and sentiment ${Math.round(1000 * result.seconds)} ms)`;
   latency.dataset.milliseconds = String(Math.round(milliseconds));
+  const delay = $("delay");
+  if (result.delay === null || result.delay === undefined) {
+    delay.textContent = "";
+    delete delay.dataset.seconds;
+  } else {
+    const credit = (result.credit || []).map((c) => `step ${c.step} ${Math.round(100 * c.weight)}%`);
+    delay.textContent = `you began to speak ${result.delay.toFixed(2)} s after the step was shown` +
+      (result.speech_stamp === "arrival" ? " (estimated from the upload's arrival)" : "") +
+      (credit.length ? `; credited to ${credit.join(", ")}` : "");
+    delay.dataset.seconds = String(result.delay);
+  }
   showError("");
 }
 

@@ -3,7 +3,9 @@
 
 const mic = {
   // Opens the microphone and pushes each captured Float32Array into `chunks`.
-  // Resolves to { stream, context, source, processor, rate }, the parts `close` releases.
+  // Resolves to { stream, context, source, processor, rate, clip }, the parts `close`
+  // releases; clip.origin becomes the performance.now() time of the first sample captured
+  // (the first block's arrival less its length), once one is.
   async open(chunks) {
     const stream = await navigator.mediaDevices.getUserMedia({
       audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false },
@@ -12,10 +14,14 @@ const mic = {
     await context.audioWorklet.addModule("/static/recorder-worklet.js");
     const source = context.createMediaStreamSource(stream);
     const processor = new AudioWorkletNode(context, "recorder");
-    processor.port.onmessage = (e) => chunks.push(e.data);
+    const clip = { origin: null };
+    processor.port.onmessage = (e) => {
+      if (clip.origin === null) clip.origin = performance.now() - 1000 * e.data.length / context.sampleRate;
+      chunks.push(e.data);
+    };
     source.connect(processor);
     processor.connect(context.destination);  // keeps the node pulled; it outputs silence
-    return { stream, context, source, processor, rate: context.sampleRate };
+    return { stream, context, source, processor, rate: context.sampleRate, clip };
   },
 
   // Starts capturing into recorder.chunks and records the parts on `recorder`; recorder.ready
