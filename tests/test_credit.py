@@ -62,6 +62,30 @@ def test_weights_sum_to_one_inside_the_window_and_ignore_the_origin(name, grid, 
         assert np.all(weights == 0)  # no step overlaps: the feedback credits nothing
 
 
+@pytest.mark.parametrize("name", WINDOWS)
+@settings(max_examples=150, deadline=None)
+@given(grid=step_grids(), shift=st.floats(-1000.0, 1000.0))
+def test_event_weights_sum_to_one_fall_inside_the_window_and_ignore_the_origin(name, grid, shift):
+    """The teaching loop's form: each step credited at its end, when its outcome shows."""
+    window = WINDOWS[name]
+    _, ends, time = grid
+    weights = window.event_weights(ends, time)
+    delays = time - ends
+    inside = (delays >= window.low) & (delays <= window.high)
+    assert np.all(weights >= 0) and np.all(weights[~inside] == 0)
+    if np.any(window.density(delays) > 0):
+        assert weights.sum() == pytest.approx(1.0)
+        np.testing.assert_allclose(
+            window.event_weights(ends + shift, time + shift), weights, atol=1e-6
+        )
+    else:
+        assert np.all(weights == 0)
+    # the density is the derivative of the distribution function inside the window
+    mid = (window.low + window.high) / 2
+    numeric = (window.cdf(mid + 1e-5) - window.cdf(mid - 1e-5)) / 2e-5
+    assert float(window.density(mid)) == pytest.approx(float(numeric), rel=1e-3)
+
+
 def test_uniform_credit_is_the_share_of_the_window_each_step_covers():
     window = CreditWindow("uniform", 0.25, 1.75)
     starts, ends = np.arange(5.0), np.arange(1.0, 6.0)
