@@ -29,6 +29,22 @@ def main() -> None:
         # shaping were enough to show it fails there (0 of 15); the time goes to the rest
         cells = tuple(c for c in plan.cells if not (c.mode == "none" and c.nuisance > 0))
         plan = TeachPlan(cells, plan.runs)
+    if "--clean-reward" in sys.argv:
+        cells = tuple(c for c in plan.cells if c.mode != "none" and c.nuisance == 0)
+        plan = TeachPlan(cells, plan.runs)
+    if "--adam-first" in sys.argv:
+        # policy shaping's cells (the person only), then Adam's with a reward, then the rest
+        def rank(cell):
+            if cell.mode == "none":
+                return 0 if cell.learner != "tamer" else 2
+            return 1 if cell.optimizer == "adam" else 3
+
+        plan = TeachPlan(tuple(sorted(plan.cells, key=rank)), plan.runs)
+        for rank_value in range(4):
+            part = TeachPlan(tuple(c for c in plan.cells if rank(c) == rank_value), plan.runs)
+            with ResultStore(out / "runs.sqlite") as store:
+                run_teach(part, store, workers=workers, on_progress=progress, on_trainer=print)
+        return
     with ResultStore(out / "runs.sqlite") as store:
         run_teach(plan, store, workers=workers, on_progress=progress, on_trainer=print)
 

@@ -147,7 +147,8 @@ def default_plan(
     - ``reward="none"``, the paper-matched images (nuisance 0.2): both with the exact trainer,
       ``noisy_budget`` feedbacks;
     - ``reward="table1"``, nuisance 0.2, each optimizer: the baseline (no feedback) and both
-      feedback learners (TAMER+RL, shaping with Q) with ``reward_budget`` exact feedbacks.
+      feedback learners (TAMER+RL, shaping with Q) with ``reward_budget`` exact feedbacks;
+    - ``reward="table1"``, clean images, Adam: the same three.
     """
     cells = []
     for learner in ("tamer", "shaping"):
@@ -161,6 +162,10 @@ def default_plan(
         cells.append(TeachCell("dqn", "table1", NONE_TRAINER, optimizer, 0, 0.2))
         for learner in ("tamer", "shaping"):
             cells.append(TeachCell(learner, "table1", "oracle", optimizer, reward_budget, 0.2))
+    # Table 1's reward on the clean images, where a hundred feedbacks can teach every state
+    cells.append(TeachCell("dqn", "table1", NONE_TRAINER, "adam", 0, 0.0))
+    for learner in ("tamer", "shaping"):
+        cells.append(TeachCell(learner, "table1", "oracle", "adam", reward_budget, 0.0))
     return TeachPlan(tuple(cells), runs)
 
 

@@ -72,6 +72,9 @@ def summarise_cell(cell: TeachCell, records: Sequence[RunRecord]) -> dict[str, A
         "steps_to_convergence": finite(_quartiles(steps)),
         "steps_raw": [None if not np.isfinite(s) else s for s in steps],
         "feedbacks_raw": [None if not np.isfinite(f) else f for f in feedbacks],
+        "reached_within": {
+            str(b): sum(f <= b for f in feedbacks) for b in (50, 100, 150, 250) if b <= cell.budget
+        },
         "not_understood_share": dropped / spoken if spoken else None,
         "consistency_estimate": float(np.mean(consistency)) if consistency else None,
         "median_seconds": float(np.median([r.summary["seconds"] for r in records]))
@@ -218,6 +221,16 @@ def write_teach_report(
             f"{_median(r['feedbacks_to_convergence'], r['budget'])} | "
             f"{_median(r['steps_to_convergence'])} | {dropped} | {consistency} | {seconds} |"
         )
+    lines += ["", "## Reached within a budget (the person as the only teacher)", ""]
+    for r in rows:
+        if r["mode"] == "none" and r["runs"]:
+            shares = ", ".join(
+                f"{k} feedbacks: {v}/{r['runs']} = {100 * v / r['runs']:.0f}% "
+                f"({100 * wilson_interval(v, r['runs'])[0]:.0f}-"
+                f"{100 * wilson_interval(v, r['runs'])[1]:.0f}%)"
+                for k, v in r["reached_within"].items()
+            )
+            lines.append(f"- {r['learner']}, {r['trainer']}, nuisance {r['nuisance']:g}: {shares}")
     lines += ["", "## Tests", ""]
     for t in tests:
         parts = [
