@@ -29,8 +29,9 @@ def test_in_a_checkout_the_corpora_are_the_top_level_folder():
     link = REPO / "voicereward" / "_corpora"
     if not (REPO / ".git").exists() and not link.is_symlink():
         # an unpacked sdist: the build copied the files in, the same as corpora/'s
-        copies = {f.name: f.read_bytes() for f in link.iterdir()}
-        assert copies == {f.name: f.read_bytes() for f in (REPO / "corpora").iterdir()}
+        copies = {f.relative_to(link): f.read_bytes() for f in link.rglob("*") if f.is_file()}
+        top = REPO / "corpora"
+        assert copies == {f.relative_to(top): f.read_bytes() for f in top.rglob("*") if f.is_file()}
         return
     assert resources.CORPORA_DIR.resolve() == (REPO / "corpora").resolve()
     assert link.is_symlink()
@@ -42,8 +43,8 @@ def test_package_data_covers_every_shipped_file():
     package = REPO / "voicereward"
     for folder in (resources.CORPORA_DIR, resources.DATA_DIR, resources.STATIC_DIR):
         relative = folder.relative_to(package)
-        for file in folder.iterdir():
-            name = f"{relative.as_posix()}/{file.name}"
+        for file in (f for f in folder.rglob("*") if f.is_file()):
+            name = f"{relative.as_posix()}/{file.relative_to(folder).as_posix()}"
             assert any(fnmatch(name, pattern) for pattern in patterns), f"{name} not packaged"
 
 
