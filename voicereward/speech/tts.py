@@ -22,6 +22,7 @@ from __future__ import annotations
 import _ctypes
 import csv
 import ctypes
+import io
 import os
 import threading
 import zlib
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.files import write_atomic
 from voicereward.lazy import built_once
 from voicereward.speech.audio import SAMPLE_RATE, add_noise, resample, save_audio, trim_silence
 
@@ -399,12 +401,12 @@ def write_synthesized_set(
                         "condition": condition,
                     }
                 )
-    manifest = out_path / "manifest.csv"
-    with open(manifest, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=MANIFEST_COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    return manifest
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=MANIFEST_COLUMNS)
+    writer.writeheader()
+    writer.writerows(rows)
+    # atomic, as the clips are: a full disk leaves the old manifest or none, never half
+    return write_atomic(out_path / "manifest.csv", text.getvalue(), durable=False)
 
 
 def _noise_seed(seed: int, voice: str, index: int, condition: str) -> int:
