@@ -20,9 +20,8 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from voicereward.cli import main
+from voicereward.cli import main, values
 from voicereward.cli import options as opt
-from voicereward.cli import values
 from voicereward.files import StorageError, write_atomic
 
 

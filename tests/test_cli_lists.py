@@ -27,6 +27,7 @@ LIST_OPTIONS = [
     ("experiment sweep", "--optimizers", ["adam", "sgd", "adagrad"], None),
     ("experiment sweep", "--learning-rate", ["sgd=0.1", "adam=0.001"], {"sgd": 0.1, "adam": 0.001}),
     ("experiment feedback-errors", "--optimizers", ["sgd"], None),
+    ("experiment teach", "--optimizers", ["adam", "adagrad"], None),
 ]
 """(command, option, items, parsed value; None: the items themselves)."""
 
@@ -90,6 +91,7 @@ def test_comma_separated_and_repeated_values_parse_the_same(path, option, items,
         ("experiment", "--learning-rate", None),
         ("experiment sweep", "--levels", [0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0]),
         ("experiment feedback-errors", "--optimizers", ["adam", "sgd"]),
+        ("experiment teach", "--optimizers", ["sgd", "adam", "adagrad"]),
     ],
 )
 def test_the_defaults_parse_as_before(path, option, default):

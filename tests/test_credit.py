@@ -4,7 +4,7 @@ distribution."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
@@ -69,8 +69,12 @@ def test_event_weights_sum_to_one_fall_inside_the_window_and_ignore_the_origin(n
     """The teaching loop's form: each step credited at its end, when its outcome shows."""
     window = WINDOWS[name]
     _, ends, time = grid
-    weights = window.event_weights(ends, time)
     delays = time - ends
+    # a delay on a bound is inside or out by the last bit: the origin shift rounds it
+    assume(
+        np.all(np.abs(delays - window.low) > 1e-9) and np.all(np.abs(delays - window.high) > 1e-9)
+    )
+    weights = window.event_weights(ends, time)
     inside = (delays >= window.low) & (delays <= window.high)
     assert np.all(weights >= 0) and np.all(weights[~inside] == 0)
     if np.any(window.density(delays) > 0):

@@ -172,7 +172,7 @@ def test_concurrent_big_uploads_keep_the_server_memory_bounded(tmp_path):
         body, results, start = big_wav(), [], threading.Event()
         clients = [
             threading.Thread(target=upload_over_socket, args=(server.port, body, results, start))
-            for _ in range(40)
+            for _ in range(80)
         ]
         for client in clients:
             client.start()
@@ -188,6 +188,7 @@ def test_concurrent_big_uploads_keep_the_server_memory_bounded(tmp_path):
         server.stop()
     assert state["feedback_applied"] == 1
     assert results.count(200) >= 1
-    assert sum(r in (409, 429, 503) for r in results) >= 20, results
-    # 40 x 3.8 MB read in full (and copied, and decoded) would be well over 150 MB
-    assert (peak - idle) / 1024 < 100, (idle, peak)
+    assert sum(r in (409, 429, 503) for r in results) >= 40, results
+    # 80 x 3.8 MB read in full (and copied, and decoded) would be well over 300 MB; bounded,
+    # the reads and the connections' buffers stay near 100 MB (70-105 MB measured)
+    assert (peak - idle) / 1024 < 200, (idle, peak)
