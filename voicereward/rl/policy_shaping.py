@@ -14,19 +14,23 @@ a network, so here:
 2. a feedback is credited to the recent steps (:mod:`voicereward.rl.credit`); each credited
    step is a label ``y = [value > 0]`` of weight ``credit * |value|`` (a hedged remark the
    pipeline scored 0.2 counts less than a clear one);
-3. the labels are *noisy*: the person says "+" with probability
-   ``C q + (1 - C)(1 - q)``, and the network is fitted by the likelihood of that, with the
-   same feedback replay as TAMER (:mod:`voicereward.rl.feedback_replay`). With ``C = 1`` it
-   is plain cross-entropy; with ``C < 1`` no single label can push a logit far, which is
-   what lets a model of an inconsistent person average their mistakes away;
-4. ``C`` is estimated as feedback comes (Advise takes it as known; a robot cannot): each new
-   feedback is checked against what the model predicted *before* learning from it, as the
-   expected count of consistent feedbacks (an E-step of EM: a "+" for an action the model
-   gives ``q = 0.2`` counts about half as consistent), under a Beta(prior) so that an early,
-   ignorant model does not condemn the person;
-5. the policy is greedy on ``q``; where the environment has a reward, on
-   ``pi_Q(a | s) * q(s, a)`` (Advise's product of the two policies), ``pi_Q`` the reward
-   learner's Boltzmann policy ``softmax(Q / temperature)``.
+3. the labels are *noisy*: the person is right with probability ``C``, so each label is
+   fitted (a weighted cross-entropy on ``q(s, a)``, with the same feedback replay as TAMER,
+   :mod:`voicereward.rl.feedback_replay`) to the posterior that the action is optimal after
+   that one feedback, from the uniform prior: about ``0.69`` for a "+" and ``0.03`` for a "-"
+   at ``C = 0.9``. A target short of 1 or 0 keeps one mistaken label from being unlearnable,
+   and its gradient does not vanish where the model is sure of the opposite (fitting the
+   likelihood of a noisy label does vanish there: on development runs that model collapsed
+   to one action in every state);
+4. ``C`` is estimated as feedback comes (Advise takes it as known; a robot cannot): once
+   ``estimate_after`` feedbacks are in, by an E-step of EM over every feedback heard (the
+   expected share that were right, given what the model now believes), under a Beta prior
+   (0.8 until then, and as pseudo-counts after), kept within ``[0.55, 0.99]``;
+5. the policy draws its actions from ``q`` (as Advise draws from its policy: an action not
+   yet heard about is still tried); where the environment has a reward, from
+   ``pi_Q(a | s) * q(s, a)^w`` (Advise's product of the two policies), ``pi_Q`` the reward
+   learner's Boltzmann policy ``softmax(Q / temperature)`` and ``w`` the feedback's weight,
+   annealed once the person is silent. Grading takes the most probable action.
 """
 
 from __future__ import annotations
