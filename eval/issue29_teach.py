@@ -29,6 +29,9 @@ def main() -> None:
         # shaping were enough to show it fails there (0 of 15); the time goes to the rest
         cells = tuple(c for c in plan.cells if not (c.mode == "none" and c.nuisance > 0))
         plan = TeachPlan(cells, plan.runs)
+    if "--adagrad-reward" in sys.argv:
+        cells = tuple(c for c in plan.cells if c.mode != "none" and c.optimizer == "adagrad")
+        plan = TeachPlan(cells, plan.runs)
     if "--clean-reward" in sys.argv:
         cells = tuple(c for c in plan.cells if c.mode != "none" and c.nuisance == 0)
         plan = TeachPlan(cells, plan.runs)
