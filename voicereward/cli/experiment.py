@@ -122,16 +122,7 @@ def _episode_bar(runs: int, episodes: int, disable: bool = False):
 )
 @opt.report_folder_option("experiment", output=False)  # checked below: not for a sub-command
 @opt.report_only_option
-@opt.choice_option(
-    "--backend",
-    choices=("local", "ray"),
-    default="local",
-    help="local: a process pool on this machine; ray: a Ray cluster (pip install "
-    "'voicereward[ray]').",
-)
-@click.option(
-    "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
-)
+@opt.backend_options
 @opt.parallel_options
 @opt.json_option("Print the settings as JSON; no progress.")
 @click.pass_context

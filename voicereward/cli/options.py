@@ -566,6 +566,22 @@ def check_output_folder(path: str | os.PathLike, option: str = "--out") -> None:
         raise click.BadParameter(problem, param_hint=f"'{option}'")
 
 
+backend_options = option_group(
+    choice_option(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool on this machine; ray: a Ray cluster (pip install "
+        "'voicereward[ray]').",
+    ),
+    click.option(
+        "--address",
+        default=None,
+        help="Ray cluster address HOST:PORT [default: start Ray locally].",
+    ),
+)
+"""``--backend`` and ``--address``: where an experiment's runs are trained."""
+
 report_only_option = click.option(
     "--report-only", is_flag=True, help="Rebuild the report from the stored runs; train nothing."
 )

@@ -42,16 +42,7 @@ from voicereward.cli import quiet
 )
 @opt.report_folder_option("eval/results/teach")
 @opt.report_only_option
-@opt.choice_option(
-    "--backend",
-    choices=("local", "ray"),
-    default="local",
-    help="local: a process pool on this machine; ray: a Ray cluster (pip install "
-    "'voicereward[ray]').",
-)
-@click.option(
-    "--address", default=None, help="Ray cluster address HOST:PORT [default: start Ray locally]."
-)
+@opt.backend_options
 @click.option(
     "--workers",
     default=None,

@@ -77,9 +77,10 @@ class _Throttled:
 _IMAGES: dict[ImageConfig, Any] = {}
 
 
-def _worker_images(config: ImageConfig) -> Any:
+def worker_images(config: ImageConfig) -> Any:
     """A worker's images of one configuration, loaded once per process: a sweep's batches
-    each need every nuisance level, more banks than the renderer's own cache keeps."""
+    each need every nuisance level, more banks than the renderer's own cache keeps (the
+    teaching study's workers use it too)."""
     from voicereward.rl.env import load_images
 
     if config not in _IMAGES:
@@ -100,7 +101,7 @@ def train_batch(job: BatchJob, progress: Any = None) -> list[RunRecord]:
         None if spec.feedback == "none" else _Tally(job.source.trainer(spec.seed))
         for spec in job.specs
     ]
-    images = {c.task.images: _worker_images(c.task.images) for c in configs}
+    images = {c.task.images: worker_images(c.task.images) for c in configs}
     report = _Throttled(progress)
     results = train_ensemble(configs, trainers, images, on_episodes=report, threads=job.threads)
     report.flush()

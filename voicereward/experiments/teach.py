@@ -27,9 +27,10 @@ from typing import Any
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.experiments.batch import worker_images
 from voicereward.experiments.sources import FeedbackSource, build_feedback_source
 from voicereward.experiments.store import ResultStore, RunRecord
-from voicereward.rl.env import ImageConfig, TableTaskConfig
+from voicereward.rl.env import TableTaskConfig
 from voicereward.rl.human import HumanModel, SimulatedHuman
 from voicereward.rl.teaching import TeachConfig
 
@@ -191,17 +192,6 @@ class TeachJob:
     threads: int = 1
 
 
-_IMAGES: dict[ImageConfig, Any] = {}
-
-
-def _images(config: ImageConfig) -> Any:
-    from voicereward.rl.env import load_images
-
-    if config not in _IMAGES:
-        _IMAGES[config] = load_images(config)
-    return _IMAGES[config]
-
-
 def train_teach_job(job: TeachJob, progress: Any = None) -> list[RunRecord]:
     """Train a job's runs one after another; one record each (the backends' work function)."""
     from voicereward.rl.teaching import teach
@@ -215,7 +205,7 @@ def train_teach_job(job: TeachJob, progress: Any = None) -> list[RunRecord]:
             trainer = TRAINERS[cell.trainer]
             speak = job.sources[cell.trainer].trainer(seed)
             human = SimulatedHuman(trainer.model(), speak, seed)
-        result = teach(config, human, _images(config.task.images))
+        result = teach(config, human, worker_images(config.task.images))
         summary = result.summary() | {"cell": cell.name, "cell_fields": asdict(cell)}
         records.append(
             RunRecord(
