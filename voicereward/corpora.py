@@ -1,4 +1,5 @@
-"""Lexicons, the classroom-English list, and the 100-phrase feedback dataset.
+"""Lexicons, the classroom-English list, the 100-phrase feedback dataset, and the
+natural-feedback development corpus of issue 28 (:func:`load_natural`, at the end).
 
 The paper (section 4.1) built 100 feedback phrases, 50 positive and 50 negative, from three
 corpora: the Hu & Liu (2004) opinion lexicon, the AFINN lexicon (Nielsen, 2011) and
@@ -516,3 +517,86 @@ def load_labelled_texts(path: str | os.PathLike | None = None) -> list[tuple[str
     if not pairs:
         raise LexiconError(f"{file}: no phrases")
     return pairs
+
+
+# --- the natural-feedback development corpus (issue 28) ----------------------------------
+
+NATURAL_DIR = CORPORA_DIR / "natural"
+NATURAL_FIELDS = ("text", "sign", "kind", "words")
+NATURAL_SPLITS: tuple[str, ...] = ("fit", "validation", "evaluation")
+NATURAL_SEED = 28
+"""The seed of the corpus's frozen split by text (``corpora/natural/README.md``)."""
+
+NATURAL_VOICES: dict[str, tuple[str, ...]] = {
+    "fit": ("en-us", "en-gb", "en-us+f3", "hibari:heart"),
+    "validation": ("en-gb-scotland+m3", "en-029+f2", "hibari:heart"),
+    "evaluation": ("piper:joe", "en-us+m7"),
+}
+"""The voices that speak each split: the Piper family and ``en-us+m7`` speak the evaluation
+split only, so no fit or threshold ever heard them."""
+
+LENGTH_BUCKETS: tuple[str, ...] = ("1-3", "4-9", "10+")
+
+
+@dataclass(frozen=True)
+class NaturalUtterance:
+    """One utterance of the natural corpus: what a trainer might say, and its verdict."""
+
+    text: str
+    sign: int  # +1 praise, -1 criticism, 0 no verdict (the right output is no feedback)
+    kind: str  # praise, criticism, ..., no_verdict, stray (corpora/natural/README.md)
+    words: int  # spoken words: tokens holding a letter, fillers included
+
+
+def count_words(text: str) -> int:
+    """Spoken words of a text: whitespace-separated tokens holding a letter ("um" counts,
+    it is spoken; "so-so" is one word; a lone "-" is none)."""
+    return sum(any(c.isalpha() for c in token) for token in text.split())
+
+
+def length_bucket(words: int) -> str:
+    """The length bucket of an utterance of ``words`` words: ``1-3``, ``4-9`` or ``10+``.
+
+    :raises ValueError: for fewer than one word (nothing was said).
+    """
+    if words < 1:
+        raise ValueError(f"an utterance has at least one word, got {words}")
+    return "1-3" if words <= 3 else "4-9" if words <= 9 else "10+"
+
+
+def read_natural_csv(path: str | os.PathLike) -> list[NaturalUtterance]:
+    """Read a natural-corpus CSV (columns ``text,sign,kind,words``), in file order.
+
+    :raises LexiconError: the file is missing, lacks a column, or a row has an empty text or
+        kind, a sign other than 1/-1/0, or a word count that is not a whole number >= 1.
+    """
+    file = Path(path)
+    utterances = []
+    for number, row in enumerate(_read_csv(file, NATURAL_FIELDS), 2):
+        text, kind = (row["text"] or "").strip(), (row["kind"] or "").strip()
+        sign, words = (row["sign"] or "").strip(), (row["words"] or "").strip()
+        if not text or not kind or sign not in ("1", "-1", "0", "+1"):
+            raise LexiconError(
+                f"{file}, line {number}: need a text, a kind and sign 1, -1 or 0, got "
+                f"{row['text']!r}, {row['kind']!r}, {row['sign']!r}"
+            )
+        if not words.isdigit() or int(words) < 1:
+            raise LexiconError(f"{file}, line {number}: words must be a whole number >= 1")
+        utterances.append(NaturalUtterance(text, int(sign), kind, int(words)))
+    return utterances
+
+
+def load_natural(split: str = "fit") -> list[NaturalUtterance]:
+    """The utterances of one split of the natural corpus (``corpora/natural/<split>.csv``).
+
+    Fit on ``fit``, choose settings on ``validation``; ``evaluation`` is frozen and read once,
+    with the settings chosen, to report the figures (``corpora/natural/README.md``).
+
+    :raises UserError: ``split`` is not one of :data:`NATURAL_SPLITS`.
+    :raises LexiconError: the packaged file is missing or malformed.
+    """
+    if split not in NATURAL_SPLITS:
+        raise UserError(
+            f"the natural corpus has no split {split!r}; use one of {', '.join(NATURAL_SPLITS)}"
+        )
+    return read_natural_csv(NATURAL_DIR / f"{split}.csv")

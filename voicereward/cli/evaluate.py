@@ -10,17 +10,36 @@ import click
 
 from voicereward.cli import options as opt
 from voicereward.cli import quiet
+from voicereward.corpora import NATURAL_SPLITS, NATURAL_VOICES
 
 
 @click.command("eval")
 @opt.file_option(
     "--manifest",
     help="CSV of your own recordings (columns path,text,label,voice,condition; paths "
-    "relative to the CSV). Default: speak the dataset with synthesized voices.",
+    "relative to the CSV; optional kind,words columns add the per-kind and per-length "
+    "breakdown, and with kind a label 0 marks a clip with no verdict). Default: speak the "
+    "dataset with synthesized voices.",
+)
+@click.option(
+    "--natural",
+    type=click.Choice(NATURAL_SPLITS),
+    default=None,
+    help="Speak this split of the natural-feedback corpus (corpora/natural) instead of the "
+    "dataset, with its own voices, and break the figures down by kind and length. The "
+    "evaluation split is frozen: read it once, with settings chosen on validation.",
+)
+@click.option(
+    "--limit",
+    type=opt.count(1, opt.MAX_RUNS),
+    default=None,
+    metavar="N",
+    help="With --natural: only the first N utterances of each kind (a quick run).",
 )
 @opt.voices_option(
     "Comma-separated or repeated voices for the synthesized set: espeak-ng names and/or "
-    "hibari:heart, piper:joe (default: en-us,en-gb,en-us+f3 and the installed neural voices)."
+    "hibari:heart, piper:joe (default: en-us,en-gb,en-us+f3 and the installed neural voices; "
+    "with --natural, the split's voices)."
 )
 @opt.snr_option(
     ("clean", "10"),
@@ -54,6 +73,8 @@ from voicereward.cli import quiet
 @opt.friendly_errors
 def eval_command(
     manifest: str | None,
+    natural: str | None,
+    limit: int | None,
     voices: list[str] | None,
     snrs: list[float | None],
     speech: opt.Speech,
@@ -70,13 +91,17 @@ def eval_command(
 
     from tqdm import tqdm
 
-    from voicereward.reward import evaluation
+    from voicereward.reward import evaluation, natural_eval
     from voicereward.reward.pipeline import VoiceFeedback
     from voicereward.speech import tts
 
+    if natural and manifest:
+        raise click.UsageError("give --natural or --manifest, not both")
+    if limit is not None and not natural:
+        raise click.UsageError("--limit takes the first utterances of a --natural split")
     # a bad voice or manifest fails before the models take seconds to load
-    if voices:
-        tts.check_voices(voices)
+    if voices or natural:
+        tts.check_voices(voices or NATURAL_VOICES[natural])
     clips, skipped = None, []
     if manifest:  # every clip decoded once: an unreadable one is an error, not an abstention
         clips, skipped = evaluation.check_audio(
@@ -91,14 +116,25 @@ def eval_command(
         **opt.gate(min_confidence),
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
-        if clips is None:
+        if natural:
+            quiet.note(f"synthesizing the natural corpus's {natural} split...")
+            clips = natural_eval.synthesize_natural(
+                natural, scratch, voices, snrs or evaluation.DEFAULT_SNRS_DB, limit=limit
+            )
+        elif clips is None:
             quiet.note("synthesizing the dataset...")
             clips = evaluation.synthesize_dataset(
                 scratch, voices, snrs or evaluation.DEFAULT_SNRS_DB
             )
+        by_kind = natural_eval.has_kinds(clips)  # the natural corpus, or a manifest with kinds
+        measure = natural_eval.evaluate_natural if by_kind else evaluation.evaluate
         bar_off = not quiet.progress()
-        with tqdm(total=len(clips) * runs, unit="clip", file=sys.stderr, disable=bar_off) as bar:
-            result = evaluation.evaluate(feedback, clips, runs=runs, progress=bar.update)
+        total = sum(runs if c.label or not by_kind else 1 for c in clips)  # no verdict: once
+        with tqdm(total=total, unit="clip", file=sys.stderr, disable=bar_off) as bar:
+            result = measure(feedback, clips, runs=runs, progress=bar.update)
+    if natural:
+        result["natural_split"] = natural
+        result["limit_per_kind"] = limit
     if not mistakes:
         result.pop("mistakes")
     if manifest:
@@ -109,7 +145,8 @@ def eval_command(
     if as_json:
         opt.echo_json(result, indent=1)
     else:
-        click.echo(evaluation.format_report(result))
+        report = natural_eval.format_report if by_kind else evaluation.format_report
+        click.echo(report(result))
         for m in result.get("mistakes", []):
             click.echo(
                 f"  {m['voice']}/{m['condition']}: {m['text']!r} -> "
@@ -127,7 +164,7 @@ def eval_command(
 @opt.folder_option(
     "--results",
     "results_dir",
-    default="eval/results/calibration",
+    default="eval/results/natural/gate",
     output=True,
     help="Folder for report.json, reliability.png and risk_coverage.png.",
 )
@@ -137,11 +174,13 @@ def eval_command(
 def calibrate_command(
     out: str | None, results_dir: str, sentiment_model: str | None, no_cache: bool
 ) -> None:
-    """Fit the calibrated confidence and choose the default min_confidence (minutes).
+    """Fit the calibrated confidence and choose the default min_confidence (minutes; an hour
+    on two cores when no transcript is cached).
 
-    No clip is in two splits: espeak-ng voices are each in one of fit, validation (the
-    threshold, with the neural voice's other half of the phrases) and test; the test phrases
-    and one neural voice family are held out of both; see voicereward.reward.calibration_fit.
+    Fitted on the natural corpus's fit split (its voices, clean and 10 dB) and the dataset as
+    `voicereward eval` speaks it; the threshold is the lowest meeting the corpus rule on the
+    validation split (wrong sign <= 3% clean, <= 5% at 10 dB) with the dataset's wrong sign
+    <= 4%; the evaluation split is never read. See voicereward.reward.calibration_fit.
     """
     from voicereward.reward import calibration_fit
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from voicereward.corpora import normalize
+from voicereward.corpora import count_words, normalize
 from voicereward.errors import UserError
 from voicereward.reward.calibration import expected_calibration_error, reliability_bins
 
@@ -56,16 +56,21 @@ class Clip:
 
     path: Path
     text: str
-    label: int
+    label: int  # +1 / -1; 0 (no verdict) only in a manifest with a kind column
     voice: str
     condition: str
+    kind: str | None = None  # the kind of feedback, for the per-kind breakdown
+    words: int | None = None  # spoken words, for the per-length breakdown
 
 
 def read_manifest(path: str | os.PathLike) -> list[Clip]:
     """Read a manifest CSV with columns ``path,text,label,voice,condition``.
 
     ``path`` is relative to the CSV's folder (or absolute); ``label`` is 1 or -1 (``+1`` and
-    ``-1.0`` are accepted). Every problem is reported with its line number.
+    ``-1.0`` are accepted). Every problem is reported with its line number. Two columns are
+    optional, for :mod:`voicereward.reward.natural_eval`'s breakdown: ``kind`` (the kind of
+    feedback; with it, label 0 marks a clip that gives no verdict) and ``words`` (spoken
+    words; counted from the text when the column is absent or the value empty).
 
     Raises:
         ManifestError: the CSV is missing, unreadable or not UTF-8, has a bad header, a bad
@@ -160,21 +165,40 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
         )
     clips = []
     problems = []
+    has_kind = "kind" in header
+    labels = (1.0, -1.0, 0.0) if has_kind else (1.0, -1.0)
     for line, row in enumerate(rows, 2):
         try:
             label = float(row["label"])
         except ValueError:
             label = math.nan
         audio = manifest.parent / row["path"]
-        if label not in (1.0, -1.0):
-            problems.append(f"line {line}: label must be 1 or -1, got {row['label']!r}")
+        words = _manifest_words(row) if has_kind or "words" in header else None
+        if label not in labels:
+            zero = " (or 0, no verdict)" if has_kind else ""
+            problems.append(f"line {line}: label must be 1 or -1{zero}, got {row['label']!r}")
         elif not row["text"]:
             problems.append(f"line {line}: empty text")
+        elif words is not None and words < 1:
+            given = row.get("words") or ""
+            problems.append(
+                f"line {line}: words must be a whole number >= 1, got {given!r}"
+                if given
+                else f"line {line}: the text has no word to count; give its words"
+            )
         elif not row["path"] or not audio.is_file():
             problems.append(f"line {line}: audio file {audio} not found")
         else:
             clips.append(
-                Clip(audio, row["text"], int(label), row["voice"] or "?", row["condition"] or "?")
+                Clip(
+                    audio,
+                    row["text"],
+                    int(label),
+                    row["voice"] or "?",
+                    row["condition"] or "?",
+                    row.get("kind") or None,
+                    words,
+                )
             )
     if problems:
         shown = "; ".join(problems[:5]) + (
@@ -184,6 +208,15 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
     if not clips:
         raise ManifestError(f"manifest {manifest} lists no clips")
     return clips
+
+
+def _manifest_words(row: dict[str, str]) -> int:
+    """A manifest row's spoken words: its ``words`` value, else counted from its text; -1
+    for a value that is not a whole number."""
+    value = row.get("words", "")
+    if not value:
+        return count_words(row["text"])
+    return int(value) if value.isdigit() else -1
 
 
 def synthesize_dataset(
