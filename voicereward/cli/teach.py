@@ -7,8 +7,21 @@ import click
 from voicereward.cli import options as opt
 from voicereward.cli import quiet
 
+STUDIES = ("feedback", "advice")
+ADVICE_OUT = "eval/results/teach-advice"
+
 
 @click.command("teach")
+@click.option(
+    "--study",
+    type=click.Choice(STUDIES),
+    default="feedback",
+    show_default=True,
+    help="feedback: the issue-29 study (learners x modes x trainers); advice: the exact "
+    "person as the only teacher, clean images, policy shaping and TAMER with 0, 50% and 100% "
+    "of criticism spoken as corrections, and corrections that mislead (report in "
+    f"{ADVICE_OUT} unless --out says otherwise).",
+)
 @opt.runs_option()
 @opt.list_option(
     "--optimizers",
@@ -24,7 +37,8 @@ from voicereward.cli import quiet
     type=opt.count(1, 100_000),
     default=150,
     show_default=True,
-    help="Feedbacks a person speaks in a reward='none' run (exact, careless and clean voice).",
+    help="Feedbacks a person speaks in a reward='none' run (exact, careless and clean voice; "
+    "every cell of the advice study).",
 )
 @click.option(
     "--noisy-budget",
@@ -51,6 +65,7 @@ from voicereward.cli import quiet
 )
 @opt.friendly_errors
 def teach_command(
+    study: str,
     runs: int,
     optimizers: list[str],
     budget: int,
@@ -72,6 +87,8 @@ def teach_command(
     Reports the share of runs that reach every state >= 95% optimal within the budget (95%
     Wilson intervals), feedbacks and environment steps to it (median, quartiles), and tests
     against the paper's DQN and the no-feedback baseline; resumable (OUT/runs.sqlite).
+    With --study advice: the same figures for a person who corrects (says what the robot
+    should have done), tested against evaluative feedback alone.
     """
     import time
     from pathlib import Path
@@ -80,7 +97,13 @@ def teach_command(
     from voicereward.experiments.store import ResultStore
     from voicereward.experiments.teach_report import write_teach_report
 
-    plan = teach.default_plan(runs, optimizers, budget, noisy_budget, reward_budget)
+    if study == "advice":
+        plan = teach.advice_plan(runs, budget)
+        source = click.get_current_context().get_parameter_source("out")
+        if source == click.core.ParameterSource.DEFAULT:
+            out = ADVICE_OUT
+    else:
+        plan = teach.default_plan(runs, optimizers, budget, noisy_budget, reward_budget)
     out_dir = Path(out)
     started = time.perf_counter()
 
@@ -103,5 +126,12 @@ def teach_command(
         "criterion": "every state >= 95% optimal on the held-out images (the paper's)",
         "runs trained by this command": str(result.computed),
     }
-    report = write_teach_report(result.records, out_dir, context, runs)
+    title = "Teaching study: what the trainer's feedback buys"
+    if study == "advice":
+        title = "Teaching study: what the trainer's corrections buy (issue 30)"
+        context["target"] = (
+            "median feedbacks to convergence with corrections <= 1/2 of evaluative feedback "
+            "alone's, one-sided Mann-Whitney p < 0.01"
+        )
+    report = write_teach_report(result.records, out_dir, context, runs, title)
     click.echo(f"wrote {report}")

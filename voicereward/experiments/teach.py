@@ -9,6 +9,11 @@ the person's model, the feedback source's fingerprint) in the experiments' SQLit
 once, so the study resumes where it stopped. The baseline of a mode with a reward is the
 paper's DQN with no feedback (learner ``dqn``, budget 0).
 
+The advice study (issue 30, :func:`advice_plan`, ``eval/results/teach-advice/``) adds cells
+whose person gives a share of their criticism as corrections (``TeachCell.correction_share``,
+:mod:`voicereward.rl.advice`), and a sanity cell whose corrections point away from the right
+action (``advice_adversarial``). A cell without corrections has the key it always had.
+
 The runs are independent and take seconds each where the person is the only teacher, so
 they are trained one per process (local pool or Ray: :mod:`~voicereward.experiments.backends`)
 rather than as batched ensembles.
@@ -86,7 +91,12 @@ NONE_TRAINER = "none"
 
 @dataclass(frozen=True)
 class TeachCell:
-    """One cell of the study (its runs differ only in their seed)."""
+    """One cell of the study (its runs differ only in their seed).
+
+    :param correction_share: share of the person's criticism spoken as a correction
+        (:class:`~voicereward.rl.human.HumanModel`; 0: evaluative feedback only)
+    :param advice_adversarial: the corrections point away from the right action
+    """
 
     learner: str
     mode: str
@@ -94,13 +104,33 @@ class TeachCell:
     optimizer: str = "adam"
     budget: int = 150
     nuisance: float = 0.0
+    correction_share: float = 0.0
+    advice_adversarial: bool = False
 
     @property
     def name(self) -> str:
         who = "no feedback" if self.trainer == NONE_TRAINER else f"{self.trainer}, {self.budget}"
-        return (
+        name = (
             f"{self.learner} | reward={self.mode} | {who} | {self.optimizer} | "
             f"nuisance {self.nuisance:g}"
+        )
+        return name + self.advice_label(" | ")
+
+    def advice_label(self, prefix: str = "") -> str:
+        """``"corrections 50%"`` (and ``", misleading"``), or "" for evaluative feedback."""
+        if not self.correction_share and not self.advice_adversarial:
+            return ""
+        misleading = ", misleading" if self.advice_adversarial else ""
+        return f"{prefix}corrections {100 * self.correction_share:g}%{misleading}"
+
+    def human_model(self) -> HumanModel | None:
+        """The cell's person (None for a baseline that hears nobody)."""
+        if self.trainer == NONE_TRAINER:
+            return None
+        return dataclasses.replace(
+            TRAINERS[self.trainer].model(),
+            correction_share=self.correction_share,
+            advice_adversarial=self.advice_adversarial,
         )
 
     def config(self, seed: int, base: TeachConfig) -> TeachConfig:
@@ -170,11 +200,56 @@ def default_plan(
     return TeachPlan(tuple(cells), runs)
 
 
+ADVICE_PLAN_SHARES = (0.0, 0.5, 1.0)
+"""The advice study's shares of criticism spoken as corrections."""
+
+
+def advice_plan(
+    runs: int = 30, budget: int = 150, shares: Sequence[float] = ADVICE_PLAN_SHARES
+) -> TeachPlan:
+    """The advice study (``eval/results/teach-advice/``): the person as the only teacher
+    (``reward="none"``), clean images, the exact trainer, ``budget`` feedbacks, policy
+    shaping and TAMER, each with the share ``shares`` of criticism spoken as corrections
+    (0: evaluative feedback alone, the issue-29 study's cell, with the same keys), and the
+    sanity cell: every criticism a correction that points away from the right action."""
+    cells = []
+    for learner in ("shaping", "tamer"):
+        for share in shares:
+            cells.append(
+                TeachCell(learner, "none", "oracle", budget=budget, correction_share=share)
+            )
+        cells.append(
+            TeachCell(
+                learner,
+                "none",
+                "oracle",
+                budget=budget,
+                correction_share=1.0,
+                advice_adversarial=True,
+            )
+        )
+    return TeachPlan(tuple(cells), runs)
+
+
+HUMAN_FIELDS_ADDED = {"correction_share": 0.0, "advice_adversarial": False}
+""":class:`HumanModel` fields added after runs were stored: left out of a run's key at their
+default, so a run of a person without them keeps the key it had."""
+
+
+def human_fields(model: HumanModel) -> dict[str, Any]:
+    """A person's fields as a run key holds them (:data:`HUMAN_FIELDS_ADDED`)."""
+    fields = asdict(model)
+    for name, default in HUMAN_FIELDS_ADDED.items():
+        if fields[name] == default:
+            del fields[name]
+    return fields
+
+
 def run_key(config: TeachConfig, model: HumanModel | None, fingerprint: dict[str, Any]) -> str:
     """SHA-256 of everything a teaching run depends on."""
     fields = {
         "teach": asdict(config),
-        "human": None if model is None else asdict(model),
+        "human": None if model is None else human_fields(model),
         "feedback_source": fingerprint,
     }
     canonical = json.dumps(fields, sort_keys=True, default=str)
@@ -202,9 +277,8 @@ def train_teach_job(job: TeachJob, progress: Any = None) -> list[RunRecord]:
         if cell.trainer == NONE_TRAINER:
             human = SimulatedHuman(HumanModel(), seed=seed)  # never heard: budget 0
         else:
-            trainer = TRAINERS[cell.trainer]
             speak = job.sources[cell.trainer].trainer(seed)
-            human = SimulatedHuman(trainer.model(), speak, seed)
+            human = SimulatedHuman(cell.human_model(), speak, seed)
         result = teach(config, human, worker_images(config.task.images))
         summary = result.summary() | {"cell": cell.name, "cell_fields": asdict(cell)}
         records.append(
@@ -244,7 +318,7 @@ def plan_keys(
         if cell.trainer == NONE_TRAINER:
             model, fingerprint = None, {"trainer": NONE_TRAINER}
         else:
-            model, fingerprint = TRAINERS[cell.trainer].model(), sources[cell.trainer].fingerprint
+            model, fingerprint = cell.human_model(), sources[cell.trainer].fingerprint
         keyed[cell] = [
             (seed, run_key(cell.config(seed, base), model, fingerprint))
             for seed in plan.runs_of(cell)

@@ -12,6 +12,11 @@ Tests: with the person as the only teacher, each learner against the paper's DQN
 with the same trainer and budget (Fisher's exact test on the converged shares); with Table 1's
 reward, each feedback learner against the baseline of its optimizer (one-sided Mann-Whitney U
 on the steps to convergence, a run that never converged ranked last; and Fisher's test).
+The advice study's cells (a person who gives corrections) are tested against the same learner
+with evaluative feedback alone: the ratio of the medians of feedbacks to convergence and a
+one-sided Mann-Whitney U test that advice needs fewer (a run that never converged ranked
+last, tied with the others that never did); the sanity cell (corrections pointing away from
+the right action) one-sided the other way, that it needs more.
 """
 
 from __future__ import annotations
@@ -51,6 +56,11 @@ def summarise_cell(cell: TeachCell, records: Sequence[RunRecord]) -> dict[str, A
     ]
     spoken = sum(r.summary["spoken"] for r in records)
     dropped = sum(r.summary["not_understood"] for r in records)
+    credit = {"right": 0.0, "wrong": 0.0, "none": 0.0}
+    for r in records:
+        for k, v in (r.summary.get("advice_credit") or {}).items():
+            credit[k] += v
+    total_credit = sum(credit.values())
 
     def finite(values: tuple[float, ...]) -> list[float | None]:
         return [v if np.isfinite(v) else None for v in values]
@@ -63,6 +73,12 @@ def summarise_cell(cell: TeachCell, records: Sequence[RunRecord]) -> dict[str, A
         "optimizer": cell.optimizer,
         "budget": cell.budget,
         "nuisance": cell.nuisance,
+        "correction_share": cell.correction_share,
+        "advice_adversarial": cell.advice_adversarial,
+        "advice": cell.advice_label(),
+        "advice_credit_share": {k: v / total_credit for k, v in credit.items()}
+        if total_credit
+        else None,
         "runs": n,
         "reached": len(reached),
         "reached_interval": wilson_interval(len(reached), n) if n else None,
@@ -83,8 +99,11 @@ def summarise_cell(cell: TeachCell, records: Sequence[RunRecord]) -> dict[str, A
     }
 
 
-def _rank_test(treated: Sequence[float | None], baseline: Sequence[float | None]) -> float:
-    """One-sided Mann-Whitney U p-value that ``treated`` needs fewer steps (None: never)."""
+def _rank_test(
+    treated: Sequence[float | None], baseline: Sequence[float | None], alternative: str = "less"
+) -> float:
+    """One-sided Mann-Whitney U p-value that ``treated`` needs fewer steps (``"less"``; or
+    more: ``"greater"``); None, never converged, ranks last."""
     from scipy.stats import mannwhitneyu
 
     big = 1e12
@@ -92,7 +111,32 @@ def _rank_test(treated: Sequence[float | None], baseline: Sequence[float | None]
     b = [big if v is None else v for v in baseline]
     if not a or not b:
         return float("nan")
-    return float(mannwhitneyu(a, b, alternative="less").pvalue)
+    return float(mannwhitneyu(a, b, alternative=alternative).pvalue)
+
+
+ADVICE_TARGET_RATIO = 0.5
+ADVICE_TARGET_P = 0.01
+"""Issue 30's target: with advice, the median feedbacks to convergence <= half of evaluative
+feedback alone's, one-sided Mann-Whitney p < 0.01 (``eval/results/teach-advice/README.md``)."""
+
+
+def _advice_test(row: dict[str, Any], base: dict[str, Any]) -> dict[str, Any]:
+    """A cell with corrections against the same learner with evaluative feedback alone."""
+    median, baseline = row["feedbacks_to_convergence"][1], base["feedbacks_to_convergence"][1]
+    ratio = None if median is None or baseline is None else median / baseline
+    test: dict[str, Any] = {"cell": row["cell"], "against": base["cell"]}
+    test["median_feedbacks_ratio"] = ratio
+    if row["advice_adversarial"]:
+        test["mann_whitney_p_more_feedbacks"] = _rank_test(
+            row["feedbacks_raw"], base["feedbacks_raw"], "greater"
+        )
+        test["fisher_p_fewer_reached"] = _fisher(base, row)
+        return test
+    p = _rank_test(row["feedbacks_raw"], base["feedbacks_raw"])
+    test["mann_whitney_p_fewer_feedbacks"] = p
+    test["fisher_p_reached"] = _fisher(row, base)
+    test["target_met"] = ratio is not None and ratio <= ADVICE_TARGET_RATIO and p < ADVICE_TARGET_P
+    return test
 
 
 def _fisher(a: dict[str, Any], b: dict[str, Any], key: str = "reached") -> float:
@@ -105,14 +149,31 @@ def _fisher(a: dict[str, Any], b: dict[str, Any], key: str = "reached") -> float
 def compare(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The study's tests (see the module's docstring)."""
     tests = []
-    by_cell = {
-        (r["learner"], r["mode"], r["trainer"], r["optimizer"], r["nuisance"]): r for r in rows
-    }
+
+    def key(r: dict[str, Any], share: float | None = None, adversarial: bool | None = None):
+        return (
+            r["learner"],
+            r["mode"],
+            r["trainer"],
+            r["optimizer"],
+            r["nuisance"],
+            r.get("correction_share", 0.0) if share is None else share,
+            r.get("advice_adversarial", False) if adversarial is None else adversarial,
+        )
+
+    by_cell = {key(r): r for r in rows}
     for row in rows:
         if row["runs"] == 0:
             continue
+        if row.get("correction_share") or row.get("advice_adversarial"):
+            base = by_cell.get(key(row, 0.0, False))
+            if base and base["runs"]:
+                tests.append(_advice_test(row, base))
+            continue
         if row["mode"] == "none" and row["learner"] != "dqn":
-            paper = by_cell.get(("dqn", "none", row["trainer"], "adam", row["nuisance"]))
+            paper = by_cell.get(
+                ("dqn", "none", row["trainer"], "adam", row["nuisance"], 0.0, False)
+            )
             if paper and paper["runs"]:
                 tests.append(
                     {
@@ -123,7 +184,7 @@ def compare(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 )
         if row["mode"] != "none" and row["trainer"] != NONE_TRAINER:
             base = by_cell.get(
-                ("dqn", row["mode"], NONE_TRAINER, row["optimizer"], row["nuisance"])
+                ("dqn", row["mode"], NONE_TRAINER, row["optimizer"], row["nuisance"], 0.0, False)
             )
             if base and base["runs"]:
                 median, baseline = row["steps_to_convergence"][1], base["steps_to_convergence"][1]
@@ -172,7 +233,7 @@ def plot_reached(rows: Sequence[dict[str, Any]], path: Path) -> Path:
         x = np.arange(0, row["budget"] + 1)
         reached = np.array([f for f in row["feedbacks_raw"] if f is not None])
         share = [(reached <= v).sum() / row["runs"] for v in x]
-        label = f"{row['learner']}, {row['trainer']}, nuisance {row['nuisance']:g}"
+        label = f"{row['learner']}, {_who(row)}, nuisance {row['nuisance']:g}"
         axes.step(x, share, where="post", label=label)
     axes.set_xlabel("feedbacks spoken")
     axes.set_ylabel("share of runs converged (every state >= 95%)")
@@ -182,8 +243,18 @@ def plot_reached(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     return plots.save(figure, path, dpi=120)
 
 
+def _who(row: dict[str, Any]) -> str:
+    """The trainer, with the advice they give (if any)."""
+    advice = row.get("advice")
+    return f"{row['trainer']}, {advice}" if advice else row["trainer"]
+
+
 def write_teach_report(
-    records: dict[TeachCell, list[RunRecord]], out_dir: Path, context: dict[str, str], runs: int
+    records: dict[TeachCell, list[RunRecord]],
+    out_dir: Path,
+    context: dict[str, str],
+    runs: int,
+    title: str = "Teaching study: what the trainer's feedback buys",
 ) -> Path:
     """Write ``report.md``, ``summary.json`` and ``reached.png`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -192,7 +263,7 @@ def write_teach_report(
     write_json(out_dir / "summary.json", {"context": context, "cells": rows, "tests": tests})
     plot_reached(rows, out_dir / "reached.png")
     missing = runs * len(rows) - sum(r["runs"] for r in rows)
-    lines = ["# Teaching study: what the trainer's feedback buys", ""]
+    lines = [f"# {title}", ""]
     lines += [f"- {k}: {v}" for k, v in context.items()]
     lines += [
         f"- runs in this report: {sum(r['runs'] for r in rows)}"
@@ -214,7 +285,7 @@ def write_teach_report(
         )
         seconds = "-" if r["median_seconds"] is None else f"{r['median_seconds']:.1f}"
         lines.append(
-            f"| {r['learner']} | {r['mode']} | {r['trainer']} | {r['optimizer']} | "
+            f"| {r['learner']} | {r['mode']} | {_who(r)} | {r['optimizer']} | "
             f"{r['budget']} | {r['nuisance']:g} | "
             f"{_share(r['reached'], r['runs'], r['reached_interval'])} | "
             f"{_share(r['converged_at_end'], r['runs'], r['final_interval'])} | "
@@ -230,7 +301,22 @@ def write_teach_report(
                 f"{100 * wilson_interval(v, r['runs'])[1]:.0f}%)"
                 for k, v in r["reached_within"].items()
             )
-            lines.append(f"- {r['learner']}, {r['trainer']}, nuisance {r['nuisance']:g}: {shares}")
+            lines.append(f"- {r['learner']}, {_who(r)}, nuisance {r['nuisance']:g}: {shares}")
+    credited = [r for r in rows if r.get("advice_credit_share")]
+    if credited:
+        lines += ["", "## Where the advice's credit went (harm apart from misses)", ""]
+        lines += [
+            "Credit of the corrections, summed over the cell's runs: to steps whose right "
+            "action the advice named (right), excluded (wrong: harm, e.g. advice read "
+            "relative to the step before the one meant) or said nothing about (none: a miss).",
+            "",
+        ]
+        for r in credited:
+            share = r["advice_credit_share"]
+            lines.append(
+                f"- {r['learner']}, {_who(r)}: right {100 * share['right']:.1f}%, wrong "
+                f"{100 * share['wrong']:.1f}%, none {100 * share['none']:.1f}%"
+            )
     lines += ["", "## Tests", ""]
     for t in tests:
         parts = [

@@ -15,13 +15,25 @@ A :class:`SimulatedHuman` watches the robot's steps end one after another
   :attr:`Utterance.onset` is the feedback's time stamp that a
   :class:`voicereward.rl.credit.CreditWindow` credits back to the steps;
 - *speech length*: an utterance lasts ``speech_seconds``; no new feedback starts meanwhile
-  (steps that end while the person is still to start or still speaking get none).
+  (steps that end while the person is still to start or still speaking get none);
+- *corrections* (issue 30): a share ``correction_share`` of the feedbacks meant as "bad"
+  say what the robot should have done instead (:func:`voicereward.rl.advice.correction_for`:
+  "hold it" where it should have kept still, "lower it", "the other way", "a bit more",
+  "less"), the rest are plain criticism. A person wrong about the step (the ``1 -
+  consistency`` share), or an adversarial one (``advice_adversarial``), gives advice that
+  points away from the right action (:func:`voicereward.rl.advice.misleading_correction`).
+  The words are drawn from :data:`CORRECTION_PHRASES`.
 
 *What* the person says is another trainer's (``speak``, any trainer of
 :mod:`voicereward.rl.feedback`): the oracle's exact +/-1, a phrase's text sentiment, or a phrase
 spoken by a synthetic voice through the real pipeline (voices, noise, the confidence gate),
 called with the intended sign. Its ``None`` (not understood, or the gate unsure) passes
-through: the person spoke, and nothing reached the learner.
+through: the person spoke, and nothing reached the learner. A correction reaches the learner
+as ``(intent, advice)`` exactly from the oracle; a trainer that speaks corrections through
+the pipeline plugs in with a ``correction(intent, advice, text)`` method
+(:meth:`SimulatedHuman.say_correction`), which no speaking trainer has yet (the pipeline's
+``Feedback`` does not read intents yet), so a person with corrections and a text or voice
+trainer is refused rather than faked.
 
 **The existing trainers are its settings.** :class:`~voicereward.rl.feedback.OracleTrainer` is
 ``HumanModel(consistency=1, silence=0)`` with ``speak=OracleTrainer()``;
@@ -32,9 +44,11 @@ at a chosen step with no delay, need none of the timing.
 
 **Seeds.** Silence, consistency and delay each draw from their own generator,
 ``numpy.random.default_rng([seed, 10 + i])``, and each draws once on every call of
-:meth:`SimulatedHuman.watch`, used or not: the ``n``-th step's draws are fixed by the seed
-alone, so changing one rate (more silence, say) leaves the other streams' draws, and so the
-other rates' effects, as they were. ``speak`` keeps its own draws (its phrases and voices).
+:meth:`SimulatedHuman.watch`, used or not (the correction stream, ``[seed, 13]``, too; the
+correction's phrase, ``[seed, 14]``, only when one is spoken): the ``n``-th step's draws are
+fixed by the seed alone, so changing one rate (more silence, say) leaves the other streams'
+draws, and so the other rates' effects, as they were. ``speak`` keeps its own draws (its
+phrases and voices).
 """
 
 from __future__ import annotations
@@ -45,7 +59,20 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from voicereward.errors import UserError
+from voicereward.rl.advice import correction_for, misleading_correction
 from voicereward.rl.feedback import FeedbackTrainer, OracleTrainer, make_trainer
+
+CORRECTION_PHRASES: dict[tuple[str, str | None], tuple[str, ...]] = {
+    ("correction", "raise"): ("lift your end", "go up", "higher", "raise it a bit"),
+    ("correction", "lower"): ("lower your end", "go down", "lower", "bring it down"),
+    ("correction", "other_way"): ("the other way", "no, the other direction", "wrong way"),
+    ("correction", "more"): ("more", "a bit more", "keep going", "further"),
+    ("correction", "less"): ("less", "not so far", "too much, back a little"),
+    ("hold", None): ("hold it", "stay there", "keep still", "stop right there"),
+}
+"""What the simulated person says for each correction (written for this module, apart from
+every corpus split): the text a speaking trainer would synthesise (the exact trainer passes
+the intent and advice on and needs no words)."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +93,11 @@ class HumanModel:
         within 0.3 s. About 98% of these delays fall inside
         :data:`voicereward.rl.credit.DEFAULT_SPEECH_WINDOW` ([0.25, 1.75] s)
     :param speech_seconds: how long an utterance lasts; no new feedback starts meanwhile
+    :param correction_share: share of the feedbacks meant as "bad" (about an action, when
+        the caller says which) spoken as a correction instead of plain criticism, in [0, 1];
+        0: today's evaluative person, whose draws and run keys are unchanged
+    :param advice_adversarial: every correction points away from the right action (the
+        sanity check that a learner uses the advice)
     """
 
     consistency: float = 1.0
@@ -74,6 +106,8 @@ class HumanModel:
     delay_shape: float = 2.0
     delay_scale: float = 0.25
     speech_seconds: float = 1.0
+    correction_share: float = 0.0
+    advice_adversarial: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.consistency <= 1.0:
@@ -89,6 +123,10 @@ class HumanModel:
             )
         if not (math.isfinite(self.speech_seconds) and self.speech_seconds >= 0):
             raise UserError(f"speech_seconds is a finite length >= 0 s, got {self.speech_seconds}")
+        if not 0.0 <= self.correction_share <= 1.0:
+            raise UserError(
+                f"correction_share is a probability in [0, 1], got {self.correction_share}"
+            )
 
     @property
     def mean_delay(self) -> float:
@@ -106,12 +144,20 @@ class Utterance:
     :param value: what reached the learner: ``speak``'s value for ``intended_good`` (the
         oracle's, the text's or the voice pipeline's), ``None`` when the pipeline did not
         understand (spoken, but nothing to learn from)
+    :param intent: what the learner heard it as (:data:`voicereward.language.intent.INTENTS`):
+        ``praise``/``criticism`` for an evaluation, ``correction``/``hold`` for advice
+    :param advice: a correction's direction (None otherwise)
+    :param text: a correction's words (:data:`CORRECTION_PHRASES`); None for an evaluation,
+        whose words are ``speak``'s
     """
 
     onset: float
     about_step: int
     intended_good: bool
     value: float | None
+    intent: str | None = None
+    advice: str | None = None
+    text: str | None = None
 
 
 class SimulatedHuman:
@@ -135,12 +181,22 @@ class SimulatedHuman:
             f"{model.delay_scale:g}) s (mean {model.mean_delay:.2f} s), "
             f"{model.speech_seconds:g} s utterances; speaking as {self.speak.label}"
         )
+        if model.correction_share > 0:
+            if not isinstance(self.speak, OracleTrainer) and not hasattr(self.speak, "correction"):
+                raise UserError(
+                    f"{self.speak.label!r} cannot speak corrections (the pipeline does not read "
+                    "intents yet); use the oracle trainer or correction_share 0"
+                )
+            self.label += f"; {model.correction_share:.0%} of criticisms as corrections" + (
+                " pointing away from the right action" if model.advice_adversarial else ""
+            )
         self._start(seed)
 
     def _start(self, seed: int) -> None:
-        self.silence_rng, self.consistency_rng, self.delay_rng = (
-            np.random.default_rng([seed, 10 + i]) for i in range(3)
+        self.silence_rng, self.consistency_rng, self.delay_rng, self.correction_rng = (
+            np.random.default_rng([seed, 10 + i]) for i in range(4)
         )
+        self.phrase_rng = np.random.default_rng([seed, 14])
         self.busy_until = -math.inf  # the end of the last utterance (or of one still to come)
 
     def reseed(self, seed: int) -> None:
@@ -155,29 +211,66 @@ class SimulatedHuman:
         """Whether the person is about to speak or speaking at ``time`` (so says nothing new)."""
         return time < self.busy_until
 
-    def watch(self, step: int, good: bool, step_end: float) -> Utterance | None:
+    def watch(
+        self,
+        step: int,
+        good: bool,
+        step_end: float,
+        action: int | None = None,
+        optimal: int | None = None,
+    ) -> Utterance | None:
         """The person sees step ``step`` end at ``step_end`` seconds and may comment on it.
 
         :param step: the step's index (kept in :attr:`Utterance.about_step`)
         :param good: whether the step was right (in the table task: the action taken was the
             optimal one, or the table is balanced: the caller's choice)
         :param step_end: when the step ended, seconds; calls come in order of time
+        :param action: the action index the robot took (a correction is relative to it)
+        :param optimal: the right action there (None: unknown, so no correction)
         :return: ``None`` when the person is busy (until the previous utterance's onset plus
             ``speech_seconds``) or silent; else the :class:`Utterance`, with onset
             ``step_end + delay`` and the intended sign ``good``, flipped with probability
-            ``1 - consistency``
+            ``1 - consistency``; meant as "bad", a correction with probability
+            ``correction_share`` (when ``action`` and ``optimal`` are given)
         """
         model = self.model
         silent = self.silence_rng.random() < model.silence  # every stream draws every call
         wrong = self.consistency_rng.random() >= model.consistency
         delay = model.delay_shift + self.delay_rng.gamma(model.delay_shape, model.delay_scale)
+        corrects = self.correction_rng.random() < model.correction_share
         if self.busy(step_end) or silent:
             return None
         intended = bool(good) != wrong
         onset = step_end + float(delay)
         self.busy_until = onset + model.speech_seconds
+        if not intended and corrects and action is not None and optimal is not None:
+            # right about the step (and not adversarial): the correction that names it
+            truthful = not wrong and not model.advice_adversarial and action != optimal
+            rule = correction_for if truthful else misleading_correction
+            intent, advice = rule(action, optimal)
+            pool = CORRECTION_PHRASES[intent, advice]
+            text = pool[int(self.phrase_rng.integers(len(pool)))]
+            value, heard, heard_advice = self.say_correction(intent, advice, text)
+            return Utterance(onset, step, intended, value, heard, heard_advice, text)
         value = self.speak(intended)
-        return Utterance(onset, step, intended, None if value is None else float(value))
+        intent = "praise" if intended else "criticism"
+        return Utterance(onset, step, intended, None if value is None else float(value), intent)
+
+    def say_correction(
+        self, intent: str, advice: str | None, text: str
+    ) -> tuple[float | None, str | None, str | None]:
+        """What reaches the learner of a correction: ``(value, intent, advice)``.
+
+        The exact trainer passes the intent and advice on as they were meant, with its
+        criticism's value (a correction also says the action was wrong). The hook for a
+        speaking trainer: its ``correction(intent, advice, text)`` would speak ``text``
+        through the pipeline and return what the pipeline read (``Feedback.intent/advice``,
+        once the pipeline has them); None where it understood nothing."""
+        speak_correction = getattr(self.speak, "correction", None)
+        if speak_correction is not None:
+            return speak_correction(intent, advice, text)
+        value = self.speak(False)
+        return (None if value is None else float(value), intent, advice)
 
 
 def human_trainer(
@@ -196,7 +289,7 @@ def human_trainer(
     :param silence: probability that a free step gets no feedback
     :param seed: seeds the person's draws (and a ``speak`` made from a kind)
     :param delays: other :class:`HumanModel` fields: ``delay_shift``, ``delay_shape``,
-        ``delay_scale``, ``speech_seconds``
+        ``delay_scale``, ``speech_seconds``, ``correction_share``, ``advice_adversarial``
     """
     allowed = {f.name for f in fields(HumanModel)} - {"consistency", "silence"}
     unknown = sorted(set(delays) - allowed)

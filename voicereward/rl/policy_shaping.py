@@ -31,6 +31,22 @@ a network, so here:
    ``pi_Q(a | s) * q(s, a)^w`` (Advise's product of the two policies), ``pi_Q`` the reward
    learner's Boltzmann policy ``softmax(Q / temperature)`` and ``w`` the feedback's weight,
    annealed once the person is silent. Grading takes the most probable action.
+
+**Advice** (issue 30, :mod:`voicereward.rl.advice`). A correction names a set ``A`` of
+actions among which the right one is ("lower it": ``down`` or ``downdown``; "hold it":
+``keep``). Exactly one action is right, so this is the same kind of evidence as a "+" or a
+"-", about a set instead of one action: a "+" for ``a`` says the right action is in
+``{a}``, a "-" that it is in the other four. Each credited step of a correction is one label
+"the right action is in ``A``", of weight ``credit * |value|``, fitted by the same
+cross-entropy on ``q(s, A) = sum_{b in A} q(s, b)``, toward the posterior after that one
+label with consistency ``C``, ``C |A| / (C |A| + (1 - C) (n - |A|))`` from the uniform prior
+(for ``|A| = 1`` the "+"'s target, for the other four the "-"'s), and counted by the
+consistency estimate like any label (``C q(s, A)`` against ``(1 - C)(1 - q(s, A))``). In
+Griffith et al.'s delta counts a set of one is ``+1`` for its action and ``-1`` for the others;
+a set of two is weaker evidence than that, and the posterior says by how much, where
+counting ``+1`` for both of its actions would claim each is the right one. A credited step
+whose action the advice says nothing about (``more`` after ``keep``) is learned from as the
+criticism a correction also is. With no advice, nothing changes (the same code runs).
 """
 
 from __future__ import annotations
@@ -42,6 +58,7 @@ import torch
 import torch.nn.functional as F
 
 from voicereward.errors import UserError
+from voicereward.rl.advice import decode_sets, encode_set
 from voicereward.rl.dqn import NetworkConfig, QNetwork, make_optimizer
 from voicereward.rl.feedback_replay import FeedbackReplay
 
@@ -153,21 +170,42 @@ class PolicyShapingLearner:
         return int(rng.choice(len(p), p=p / p.sum()))
 
     def feedback(
-        self, observations: Sequence[int], actions: Sequence[int], value: float, weights
+        self,
+        observations: Sequence[int],
+        actions: Sequence[int],
+        value: float,
+        weights,
+        advised: Sequence[frozenset[int] | None] | None = None,
     ) -> None:
-        """Learn from one feedback credited to steps (observation index, action, weight)."""
+        """Learn from one feedback credited to steps (observation index, action, weight).
+
+        :param advised: per credited step, the actions a correction names as possibly right
+            there (:func:`voicereward.rl.advice.advised_actions`), or None (an evaluation, or
+            advice that says nothing about that step's action): one label per action"""
         weights = [float(w) * abs(value) for w in weights]
         if not observations or value == 0 or max(weights) <= 0:
             return
-        self.replay.add(observations, actions, 1.0 if value > 0 else 0.0, weights)
+        if advised is None or all(a is None for a in advised):
+            self.replay.add(observations, actions, 1.0 if value > 0 else 0.0, weights)
+        else:  # a set is stored in the action's place (advice.encode_set): label "in A"
+            for obs, action, weight, chosen in zip(
+                observations, actions, weights, advised, strict=True
+            ):
+                if chosen is None:
+                    self.replay.add([obs], [action], 1.0 if value > 0 else 0.0, [weight])
+                else:
+                    self.replay.add([obs], [encode_set(chosen, self.n_actions)], 1.0, [weight])
         self.feedbacks += 1
         for _ in range(self.config.updates_per_feedback):
             obs, acts, labels, w = self.replay.sample(
                 self.config.batch_size, newest=len(observations)
             )
-            log_q = F.log_softmax(self.model.q_values(self.inputs[obs]), dim=1)
-            q = log_q.gather(1, acts[:, None])[:, 0].exp().clamp(1e-6, 1 - 1e-6)
-            target = self._posterior(labels)
+            if bool((acts >= self.n_actions).any()):
+                q, target = self._set_probability(obs, acts, labels)
+            else:
+                log_q = F.log_softmax(self.model.q_values(self.inputs[obs]), dim=1)
+                q = log_q.gather(1, acts[:, None])[:, 0].exp().clamp(1e-6, 1 - 1e-6)
+                target = self._posterior(labels)
             loss = -(target * torch.log(q) + (1 - target) * torch.log1p(-q))
             loss = (w * loss).sum() / w.sum().clamp_min(1e-8)
             self.optimizer.zero_grad(set_to_none=True)
@@ -188,13 +226,33 @@ class PolicyShapingLearner:
         minus = (1 - c) * prior / ((1 - c) * prior + c * (1 - prior))
         return torch.where(labels > 0.5, torch.tensor(plus), torch.tensor(minus))
 
+    def _set_probability(
+        self, obs: torch.Tensor, codes: torch.Tensor, labels: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``q(s, A)`` of replayed labels (with gradient) whose "actions" may be sets, and the
+        posterior each is fitted to: ``P(right action in A | one label)``, from the uniform
+        prior with consistency ``C``; a "-" for one action is the set of the others."""
+        masks = decode_sets(codes, self.n_actions)
+        q_all = torch.softmax(self.model.q_values(self.inputs[obs]), dim=1)
+        q_set = (q_all * masks).sum(1)
+        said_in = labels > 0.5
+        q = torch.where(said_in, q_set, 1 - q_set).clamp(1e-6, 1 - 1e-6)
+        size = torch.where(said_in, masks.sum(1), self.n_actions - masks.sum(1)).double()
+        c = self.consistency
+        target = (c * size / (c * size + (1 - c) * (self.n_actions - size))).float()
+        return q, target
+
     def _estimate_consistency(self) -> None:
         """One E-step of EM on the person's consistency, over every feedback heard: the
         expected share of them that were right, given what the model now believes."""
         n = len(self.replay)
         obs, acts = self.replay.observations[:n], self.replay.actions[:n]
         labels, w = self.replay.values[:n], self.replay.weights[:n]
-        q = self.probabilities(self.inputs[obs]).gather(1, acts[:, None])[:, 0].double()
+        if bool((acts >= self.n_actions).any()):
+            masks = decode_sets(acts, self.n_actions)
+            q = (self.probabilities(self.inputs[obs]) * masks).sum(1).double()
+        else:
+            q = self.probabilities(self.inputs[obs]).gather(1, acts[:, None])[:, 0].double()
         c = self.consistency
         said_plus = labels > 0.5
         right = torch.where(said_plus, c * q, c * (1 - q))

@@ -21,6 +21,15 @@ so a few feedbacks steer the reward learner from the start; once the person fall
 bias is annealed (Knox & Stone anneal it too), since ``H`` learned from a hundred feedbacks
 can be wrong in a state, and a permanent bias would keep that mistake for ever while ``Q``
 learns the truth from the reward.
+
+**Advice** (issue 30, :mod:`voicereward.rl.advice`): a correction credited to a step names
+the set ``A`` of actions among which the right one is. ``H`` models what the person would
+say of each action, so each credited step gives targets for several actions of its image,
+with the step's credit: ``-|h|`` for every action outside ``A`` (exactly one action is right,
+and it is in ``A``: the person would have criticised the others), and ``+|h|`` for the
+advised action when ``A`` is one action ("hold it": ``keep``); the actions of a larger set
+get none (the advice does not say which of them the person would praise)
+(:func:`~voicereward.rl.advice.add_action_targets`). With no advice, nothing changes.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from dataclasses import dataclass
 import torch
 
 from voicereward.errors import UserError
+from voicereward.rl.advice import add_action_targets
 from voicereward.rl.dqn import NetworkConfig, QNetwork, make_optimizer
 from voicereward.rl.feedback_replay import FeedbackReplay
 
@@ -111,14 +121,29 @@ class TamerLearner:
         return int(rng.choice(len(p), p=p / p.sum()))
 
     def feedback(
-        self, observations: Sequence[int], actions: Sequence[int], value: float, weights
+        self,
+        observations: Sequence[int],
+        actions: Sequence[int],
+        value: float,
+        weights,
+        advised: Sequence[frozenset[int] | None] | None = None,
     ) -> None:
-        """Learn from one feedback credited to steps (observation index, action, weight)."""
-        self.replay.add(observations, actions, value, weights)
-        for _ in range(self.config.updates_per_feedback):
-            obs, acts, values, w = self.replay.sample(
-                self.config.batch_size, newest=len(observations)
+        """Learn from one feedback credited to steps (observation index, action, weight).
+
+        :param advised: per credited step, the actions a correction names as possibly right
+            there (:func:`voicereward.rl.advice.advised_actions`), or None (an evaluation, or
+            advice that says nothing about that step's action)"""
+        if advised is None or all(a is None for a in advised):
+            self.replay.add(observations, actions, value, weights)
+            added = len(observations)
+        else:
+            n_actions = self.model.head[-1].out_features
+            weights = [float(w) for w in weights]
+            added = add_action_targets(
+                self.replay, observations, actions, value, weights, advised, n_actions
             )
+        for _ in range(self.config.updates_per_feedback):
+            obs, acts, values, w = self.replay.sample(self.config.batch_size, newest=added)
             predicted = self.model.q_values(self.inputs[obs]).gather(1, acts[:, None])[:, 0]
             loss = (w * (predicted - values) ** 2).sum() / w.sum().clamp_min(1e-8)
             self.optimizer.zero_grad(set_to_none=True)

@@ -23,6 +23,14 @@ is a reward), ``"shaping"`` (:mod:`~voicereward.rl.policy_shaping`), and ``"dqn"
 the paper's ``r_t <- r_t + f_t`` (with the feedback credited in time instead of arriving at
 once).
 
+**Advice** (issue 30): a person who says what the robot should have done (a correction,
+"hold it": :mod:`voicereward.rl.advice`) is credited by the same window; each credited step
+reads the advice relative to its own action (:func:`~voicereward.rl.advice.advised_actions`)
+and the feedback learner gets the sets with the feedback. The paper's ``r + f`` takes it as a
+shaping term on the taken action only: ``f = +|value|`` where the action is in the advised
+set, ``-|value|`` where it is not (a correction of the action taken is a criticism of it,
+and ``r + f`` has no other action to tell about).
+
 Grading is the paper's (:mod:`voicereward.rl.evaluation`) on the policy the learner would
 follow greedily, every ``eval_every_feedbacks`` spoken feedbacks and every
 ``eval_every_episodes`` episodes: the first evaluation with every state at 95% gives the
@@ -41,6 +49,7 @@ import numpy as np
 import torch
 
 from voicereward.errors import UserError
+from voicereward.rl.advice import ADVICE_INTENTS, advised_actions
 from voicereward.rl.credit import DEFAULT_SPEECH_WINDOW, CreditWindow
 from voicereward.rl.dqn import NetworkConfig, QNetwork
 from voicereward.rl.env import ImageConfig, TableBalancingEnv, TableTaskConfig, load_images
@@ -161,6 +170,7 @@ class _Step:
     next_obs: int
     feedback: float = 0.0  # credited feedback, for the paper's r + f
     trained: bool = False
+    optimal: int | None = None  # the right action (to count advice right and wrong)
 
 
 @dataclass
@@ -185,6 +195,9 @@ class TeachResult:
     evaluations: list[dict[str, Any]]
     consistency: float | None = None
     delays: list[float] = field(default_factory=list)
+    advice_credit: dict[str, float] = field(
+        default_factory=lambda: {"right": 0.0, "wrong": 0.0, "none": 0.0}
+    )
 
     def first_convergence(self) -> dict[str, Any] | None:
         """The first evaluation that found the policy converged, if any."""
@@ -210,6 +223,7 @@ class TeachResult:
             "first_converged_episode": first["episode"] if first else None,
             "consistency_estimate": self.consistency,
             "mean_delay": float(np.mean(self.delays)) if self.delays else None,
+            "advice_credit": self.advice_credit,
             "evaluations": self.evaluations,
             "config": asdict(self.config),
         }
@@ -306,6 +320,7 @@ def teach(
     evaluations: list[dict[str, Any]] = []
     delays: list[float] = []
     counts = {"spoken": 0, "processed": 0, "given": 0, "not_understood": 0}
+    advice_credit = {"right": 0.0, "wrong": 0.0, "none": 0.0}
     steps = episode = 0
     converged_once = False
 
@@ -350,15 +365,21 @@ def teach(
                 # a step is judged by its outcome, shown when it ends (CreditWindow.event_weights)
                 weights = config.credit.event_weights(np.array([s.end for s in credited]), onset)
                 chosen = [(s, float(w)) for s, w in zip(credited, weights, strict=True) if w > 0]
+                value = float(utterance.value)
+                advised = advice_sets(utterance, [s for s, _ in chosen])
+                if advised is not None:
+                    count_advice(advice_credit, chosen, advised)
                 if chosen and learner is not None:
+                    extra = {} if advised is None else {"advised": advised}
                     learner.feedback(
                         [s.obs for s, _ in chosen],
                         [s.action for s, _ in chosen],
-                        float(utterance.value),
+                        value,
                         [w for _, w in chosen],
+                        **extra,
                     )
-                for s, w in chosen:
-                    s.feedback += w * float(utterance.value)
+                for k, (s, w) in enumerate(chosen):
+                    s.feedback += w * shaping_value(value, s.action, advised, k)
             if counts["processed"] % config.eval_every_feedbacks == 0:
                 converged_once |= grade(now_episode)
             if on_feedback is not None:
@@ -391,6 +412,7 @@ def teach(
                     float(reward),
                     bool(terminated),
                     info["image_index"],
+                    optimal=info["optimal_action"],
                 )
                 history.append(step)
                 # 3. the reward learner (TAMER+RL, shaping with Q): at once; dqn: once settled
@@ -399,7 +421,9 @@ def teach(
                     step.trained = True
                 # 4. the person watches the step end
                 if counts["spoken"] < config.feedback_budget:
-                    utterance = human.watch(steps, bool(info["target_reached"]), step.end)
+                    utterance = human.watch(
+                        steps, bool(info["target_reached"]), step.end, action, step.optimal
+                    )
                     if utterance is not None:
                         counts["spoken"] += 1
                         delays.append(utterance.onset - step.end)
@@ -443,4 +467,42 @@ def teach(
         evaluations=evaluations,
         consistency=getattr(learner, "consistency", None),
         delays=delays,
+        advice_credit=advice_credit,
     )
+
+
+def advice_sets(utterance: Any, steps: list[_Step]) -> list[frozenset[int] | None] | None:
+    """Each credited step's advised actions, read relative to its own action, when the
+    utterance is advice (None for an evaluation: the learners then run as they always did)."""
+    intent = getattr(utterance, "intent", None)
+    if intent not in ADVICE_INTENTS:
+        return None
+    try:
+        return [advised_actions(intent, utterance.advice, s.action) for s in steps]
+    except UserError:  # advice out of the vocabulary: learned from as its value, no crash
+        return None
+
+
+def count_advice(
+    tally: dict[str, float],
+    chosen: list[tuple[_Step, float]],
+    advised: list[frozenset[int] | None],
+) -> None:
+    """Add the credit that advice gave to steps whose right action it named (``right``), to
+    steps whose right action it excluded (``wrong``: harm, e.g. "more" credited to the step
+    before the one meant), or to steps whose action it said nothing about (``none``)."""
+    for (step, weight), chosen_set in zip(chosen, advised, strict=True):
+        if chosen_set is None or step.optimal is None:
+            tally["none"] += weight
+        else:
+            tally["right" if step.optimal in chosen_set else "wrong"] += weight
+
+
+def shaping_value(
+    value: float, action: int, advised: list[frozenset[int] | None] | None, k: int
+) -> float:
+    """The paper's ``f`` of a credited step: the feedback's value, or for advice about its
+    action, ``+|value|`` where the action taken is advised and ``-|value|`` where not."""
+    if advised is None or advised[k] is None:
+        return value
+    return abs(value) if action in advised[k] else -abs(value)
