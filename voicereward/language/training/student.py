@@ -15,6 +15,8 @@ provenance, counts and the accuracies measured when it was trained.
 
 Training data (:func:`training_examples`): the utterances of
 :mod:`voicereward.language.training.utterances`,
+then the natural corpus's fit texts and generated no-verdict texts (stray words, garbled and
+truncated texts) of :mod:`voicereward.language.training.natural` (issue 28),
 minus every evaluation text and every text containing a multi-word evaluation phrase
 (:meth:`voicereward.language.training.head.Exclusions.of_all`). Targets: knowledge distillation
 (Hinton et al. 2015) mixes the construction label (hard) with the teacher's soft label
@@ -36,6 +38,7 @@ import json
 import math
 import os
 import random
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -48,6 +51,7 @@ from voicereward.language.base import (
 )
 from voicereward.language.student import StudentModel, layer_prefix, mean_pool
 from voicereward.language.training import head as st
+from voicereward.language.training import natural
 from voicereward.language.training.utterances import Utterance, generate
 from voicereward.text import normalize
 
@@ -92,6 +96,12 @@ SEED = 0  # seeds the generated training set
 # costs nothing per phrase. On the development lists single fine-tunes made 7-12 errors of 280
 # depending on the seed; two soups of three disjoint seeds made 9 and 10.
 MEMBER_SEEDS = (0, 1, 2)
+# Issue 28 (chosen on the natural corpus's validation texts, rule 4 of its README): the weight
+# of each natural fit kind and of each generated no-verdict kind, relative to a generated kind
+# of the same size.
+NATURAL_WEIGHT = 2.0
+NO_VERDICT_WEIGHT = 1.0
+NO_VERDICT_KINDS = ("stray", "garbled", "truncated", "asr_garbled")
 
 
 # --- training data -----------------------------------------------------------------------
@@ -130,17 +140,30 @@ def student_exclusions() -> st.Exclusions:
     return st.Exclusions.of_all(*([t.text for t in texts] for texts in lists))
 
 
-def training_examples(seed: int = SEED) -> tuple[list[Utterance], dict[str, Any]]:
-    """The generated training utterances (evaluation texts excluded) and their statistics."""
-    generated = generate(student_exclusions().excludes, seed=seed)
+def training_examples(
+    seed: int = SEED, asr_confusions: str | os.PathLike | None = None
+) -> tuple[list[Utterance], dict[str, Any]]:
+    """The training utterances (evaluation texts excluded) and their statistics: the
+    generator's, then the natural fit texts and the generated no-verdict texts of
+    :mod:`voicereward.language.training.natural` (with an ASR confusions file's fit rows when
+    ``asr_confusions`` is given)."""
+    exclusions = student_exclusions()
+    generated = generate(exclusions.excludes, seed=seed)
+    added = natural.material(generated.utterances, exclusions.excludes, seed, asr_confusions)
+    utterances = [*generated.utterances, *added.utterances]
+    counts: dict[str, dict[str, int]] = {}
+    for (kind, label), n in sorted(Counter((u.kind, u.label) for u in utterances).items()):
+        counts.setdefault(kind, {})[str(label)] = n
     stats = {
-        "utterances": len(generated.utterances),
-        "counts": generated.counts(),
+        "utterances": len(utterances),
+        "counts": counts,
+        "generated_utterances": len(generated.utterances),
         "variants_collapsed": generated.variants_collapsed,
         "label_conflicts": generated.conflicts,
         "excluded_as_evaluation": generated.excluded,
+        "natural": added.stats,
     }
-    return generated.utterances, stats
+    return utterances, stats
 
 
 def read_teacher_labels(path: str | Path = TEACHER_LABELS_PATH) -> dict[str, list[float]]:
@@ -212,15 +235,23 @@ def _targets(examples: Sequence[Utterance], teacher: dict[str, list[float]]) -> 
     return torch.tensor(rows)
 
 
+def _kind_scale(kind: str) -> float:
+    if kind.startswith("natural_"):
+        return NATURAL_WEIGHT
+    return NO_VERDICT_WEIGHT if kind in NO_VERDICT_KINDS else 1.0
+
+
 def _example_weights(examples: Sequence[Utterance]) -> Any:
     """Per-example loss weights: each kind weighs ~ sqrt(its size), so the many praise and
-    criticism frames do not drown the few corrections and idioms."""
-    from collections import Counter
-
+    criticism frames do not drown the few corrections and idioms; the natural fit kinds and
+    the generated no-verdict kinds are scaled by :data:`NATURAL_WEIGHT` and
+    :data:`NO_VERDICT_WEIGHT`."""
     import torch
 
     sizes = Counter(e.kind for e in examples)
-    weights = torch.tensor([1.0 / math.sqrt(sizes[e.kind]) for e in examples])
+    weights = torch.tensor(
+        [_kind_scale(e.kind) / math.sqrt(sizes[e.kind]) for e in examples], dtype=torch.float32
+    )
     return weights * len(examples) / weights.sum()
 
 
@@ -316,6 +347,7 @@ def train(
     epochs: int = EPOCHS,
     max_examples: int | None = None,
     member_seeds: Sequence[int] = MEMBER_SEEDS,
+    asr_confusions: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
     """Generate the training set, fine-tune the top layers and head once per member seed,
     average the members' weights, evaluate, write atomically.
@@ -331,6 +363,7 @@ def train(
         max_examples: train on a seeded sample of this many texts (tests); None: all.
         member_seeds: one fine-tune per seed (head initialisation and batch order); their
             weights are averaged.
+        asr_confusions: an ASR confusions file whose fit rows are added (None: none).
 
     Returns:
         The metadata written beside the weights.
@@ -341,7 +374,7 @@ def train(
     if not member_seeds:
         raise ValueError("member_seeds needs at least one seed")
     say = progress or (lambda message: None)
-    examples, stats = training_examples(seed)
+    examples, stats = training_examples(seed, asr_confusions)
     if max_examples is not None:
         examples = random.Random(seed).sample(examples, min(max_examples, len(examples)))
     teacher = read_teacher_labels(teacher_labels) if teacher_labels else {}
@@ -388,6 +421,7 @@ def train(
 
     accuracy = {name: list_accuracy(texts) for name, texts in evaluation_lists().items()}
     development = {name: list_accuracy(texts) for name, texts in development_lists().items()}
+    validation = natural.validation_figures(model)
     import transformers
 
     full = len(encoder.model.encoder.layer)
@@ -415,10 +449,13 @@ def train(
             "hard_weight": HARD_WEIGHT,
             "seed": seed,
             "member_seeds": list(member_seeds),
+            "natural_weight": NATURAL_WEIGHT,
+            "no_verdict_weight": NO_VERDICT_WEIGHT,
         },
         "training_set": {
             **stats,
-            "generator": "voicereward.language.training.utterances",
+            "generator": "voicereward.language.training.utterances, then "
+            "voicereward.language.training.natural",
             "teacher_labelled": sum(e.text in teacher for e in examples),
             "teacher_agrees": sum(
                 e.text in teacher and max(range(3), key=teacher[e.text].__getitem__) == e.label + 1
@@ -439,6 +476,7 @@ def train(
         },
         "accuracy": {**accuracy, "rule": f"sign for +-1; |score| < {st.NEUTRAL_MAX} for 0"},
         "development_accuracy": development,
+        "natural_validation": validation,
         "versions": {"torch": torch.__version__, "transformers": transformers.__version__},
     }
     write_atomic(path.with_suffix(".json"), json.dumps(meta, indent=1) + "\n")
