@@ -11,6 +11,10 @@ Writes the two calibrators under ``--out`` (never the committed one).
 Run: ``python eval/second_engine_check.py [--out /tmp/second-engine]`` (about twice the time
 of a cached ``voicereward calibrate``). Result of 2026-12-16:
 ``eval/results/calibration/README.md``.
+
+It measured the dataset-phrase gate's fit of that date; issue 28 replaced that fit (natural
+speech, :mod:`voicereward.reward.natural_fit`), so the script runs only from a checkout of
+before it (commit 52d8828 or earlier) and stops here with that message.
 """
 
 from __future__ import annotations
@@ -24,6 +28,11 @@ EXTRA = "second_engine"
 
 
 def main() -> None:
+    # the rest is kept as the record of what was measured
+    raise SystemExit(
+        "second_engine_check.py measured the dataset-phrase gate's fit (2026-12-16); that fit "
+        "was replaced in issue 28: run it from a checkout of commit 52d8828"
+    )
     out = output_folder(__doc__.splitlines()[0], "/tmp/second-engine", "folder for the calibrators")
     sphinx = PocketSphinxEngine(vocabulary="dataset")
     timer = EngineTimer("PocketSphinx grammar")

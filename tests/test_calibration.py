@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from voicereward.corpora import CORPORA_DIR, normalize
+from voicereward.corpora import CORPORA_DIR, NATURAL_VOICES, normalize
 from voicereward.reward import calibration_fit
 from voicereward.reward.calibration import (
     SIGNALS,
@@ -71,17 +71,31 @@ def test_the_committed_calibrator_records_what_it_was_fitted_for(committed):
     assert committed.signals == SIGNALS
     assert committed.asr_engine.startswith("whisper:") and committed.sentiment_model
     assert 0.0 <= committed.min_confidence <= 1.0
-    splits = committed.metadata["splits"]
-    # espeak-ng voices: one split each; the fit's neural voice speaks other phrases in
-    # validation; the held-out family is in neither
-    voices = [set(splits[name]["voices"]) for name in ("fit", "validation", "test")]
-    test_only = voices[2] - {calibration_fit.SEEN_NEURAL_VOICE}
-    assert not (voices[0] & voices[1]) and not test_only & (voices[0] | voices[1])
-    neural = {splits[name]["neural_voice"] for name in ("fit", "validation")}
-    assert neural == {calibration_fit.SEEN_NEURAL_VOICE}
-    assert splits["fit"]["neural_phrases"] != splits["validation"]["neural_phrases"]
-    assert not set(splits["test"]["held_out_family"]) & (voices[0] | voices[1] | neural)
-    assert set(committed.metadata["ece"]) >= {"validation_neural", "test_heldout_family"}
+    meta = committed.metadata
+    splits = meta["splits"]
+    # fitted on the natural fit voices and the dataset's; chosen on the validation voices;
+    # the evaluation split's voices are in no split (corpora/natural/README.md)
+    assert tuple(splits["fit"]["natural_voices"]) == NATURAL_VOICES["fit"]
+    assert tuple(splits["validation"]["voices"]) == NATURAL_VOICES["validation"]
+    used = {
+        v
+        for split in ("fit", "validation", "dataset_check")
+        for key, voices in splits[split].items()
+        if "voices" in key
+        for v in voices
+    }
+    assert not used & set(NATURAL_VOICES["evaluation"])
+    # the threshold is the one the rule chose, and its recorded figures meet the rule
+    figures = meta["figures"]
+    assert meta["rule_met"] and figures["threshold"] == committed.min_confidence
+    validation = figures["validation"]["by_condition"]
+    assert validation["clean"]["gated"]["wrong_sign_rate"] <= 0.03
+    assert validation["snr10"]["gated"]["wrong_sign_rate"] <= 0.05
+    assert figures["dataset"]["all"]["gated"]["wrong_sign_rate"] <= 0.04
+    assert set(figures["validation"]["by_condition_bucket"]["clean"]) == {"1-3", "4-9", "10+"}
+    assert 0.0 <= figures["validation"]["ece"] <= 1.0
+    # the sentiment model it was fitted with, by hash
+    assert len(meta["sentiment_files"]["weights_sha256"]) == 64
 
 
 def test_save_and_load_round_trip(tmp_path, committed):

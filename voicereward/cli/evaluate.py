@@ -191,20 +191,18 @@ def calibrate_command(
         use_cache=not no_cache,
         progress=quiet.note,
     )
-    for split, conditions in meta["by_condition"].items():
-        for condition, figures in conditions.items():
-            gated = figures["gated"]
-            target = figures.get("target")
-            verdict = (
-                "" if target is None else ("  target met" if target["met"] else "  target missed")
-            )
-            click.echo(
-                f"{split:<19} {condition:<7} coverage {gated['coverage']:6.1%}  wrong sign "
-                f"{gated['wrong_sign_rate']:5.1%} (always answering: "
-                f"{figures['always_answer']['wrong_sign_rate']:5.1%}){verdict}"
-            )
-    click.echo(f"ECE: {', '.join(f'{k} {v:.3f}' for k, v in meta['ece'].items() if v is not None)}")
+    figures = meta["figures"]
+    groups = {f"validation {c}": f for c, f in figures["validation"]["by_condition"].items()} | {
+        f"dataset {c}": f for c, f in figures["dataset"]["by_condition"].items()
+    }
+    for name, f in groups.items():
+        gated, always = f["gated"], f["always"]
+        click.echo(
+            f"{name:<19} coverage {gated['coverage']:6.1%}  wrong sign "
+            f"{gated['wrong_sign_rate']:5.1%} (always answering: {always['wrong_sign_rate']:5.1%})"
+        )
+    verdict = "meets the rule" if meta["rule_met"] else "NO threshold meets the rule"
     click.echo(
-        f"stricter threshold (the espeak-ng validation clips' choice): "
-        f"{meta['strict_threshold']:.2f}; its figures are under 'strict' in report.json"
+        f"min_confidence {figures['threshold']:.2f} ({verdict}); validation ECE "
+        f"{figures['validation']['ece']:.3f}"
     )

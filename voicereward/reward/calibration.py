@@ -12,15 +12,21 @@ signals (:data:`SIGNALS`), all cheap:
   chosen transcript and its alternatives of ``sign(score) * score_h`` (1: all strongly of the
   same sign; below 0: the alternatives lean the other way, e.g. "Good" vs "No good");
 - ``magnitude``: ``|score|``, how sure the sentiment model is;
-- ``phrase_distance``: the phoneme distance (0-1) from the transcript to the nearest dataset
-  phrase (:class:`voicereward.speech.asr.snap.PhraseSnapper`): mishearings of short phrases tend to
-  land on words no trainer says;
-- ``log_seconds``: log of the clip's length after trimming silence (one-word clips are the
-  hard case for any recogniser);
-- ``snr_db``: a signal-to-noise estimate, loud frames against quiet ones.
+- ``snr_db``: a signal-to-noise estimate, loud frames against quiet ones;
+- ``log_seconds``: log of the clip's length after trimming silence.
+
+Measured too, for refits and older files (:data:`ALL_SIGNALS`), but not fitted by default:
+``phrase_distance`` (the phoneme distance, 0-1, from the transcript to the nearest dataset
+phrase, :class:`voicereward.speech.asr.snap.PhraseSnapper`; the pipeline computes it only for
+a calibrator that uses it, since it needs espeak-ng's phonemiser) and ``words_per_second``
+(transcript words per second of speech). Fitted on natural trainer speech as well as the
+dataset, neither raised the covered share of the natural validation clips within the
+wrong-sign limits (``eval/results/natural/``); the old fit on dataset phrases alone, with
+the phoneme distance, abstained on most long clear sentences.
 
 The model is a logistic regression on the standardised signals, fitted by
-``voicereward calibrate`` (:mod:`voicereward.reward.calibration_fit`) on synthesized clips, and
+``voicereward calibrate`` (:mod:`voicereward.reward.calibration_fit`) on synthesized clips of
+natural trainer speech and of the dataset, and
 committed as a small JSON file (``voicereward/data/calibrator.json``) with its metadata: the
 ASR engine and sentiment model it was fitted for (it applies to no other pair), the voices
 and phrases of each split, the chosen ``min_confidence`` and the figures measured on held-out
@@ -46,8 +52,12 @@ from voicereward.errors import UserError
 from voicereward.speech.audio import SAMPLE_RATE, trim_silence
 
 CALIBRATOR_PATH = resources.DATA_DIR / "calibrator.json"
+PHRASES_CALIBRATOR_PATH = resources.DATA_DIR / "calibrator_phrases.json"
+"""The gate of before issue 28, fitted on the 100 dataset phrases (with the phoneme distance to
+them as a signal): for a trainer who says only those phrases (``calibrator="phrases"``), it
+answers more of them; on natural speech it gives too many wrong signs."""
 
-SIGNALS: tuple[str, ...] = (
+ALL_SIGNALS: tuple[str, ...] = (
     "avg_logprob",
     "no_speech_prob",
     "nbest_agreement",
@@ -55,8 +65,22 @@ SIGNALS: tuple[str, ...] = (
     "phrase_distance",
     "log_seconds",
     "snr_db",
+    "words_per_second",
 )
-"""The signal names, in the order of the calibrator's coefficients."""
+"""Every signal a calibrator file may list (older files use some that newer fits drop)."""
+
+SIGNALS: tuple[str, ...] = (
+    "avg_logprob",
+    "no_speech_prob",
+    "nbest_agreement",
+    "magnitude",
+    "snr_db",
+    "log_seconds",
+)
+"""The signals ``voicereward calibrate`` fits, in coefficient order: no distance to the
+dataset's phrases; chosen by the natural corpus's rule among sets with and without
+``phrase_distance``, ``log_seconds`` and ``words_per_second``
+(``eval/results/natural/README.md``)."""
 
 SIGNAL_LABELS = {
     "avg_logprob": "ASR token log-probability",
@@ -66,6 +90,7 @@ SIGNAL_LABELS = {
     "phrase_distance": "phoneme distance to the nearest dataset phrase",
     "log_seconds": "log speech seconds",
     "snr_db": "SNR estimate (dB)",
+    "words_per_second": "transcript words per speech second",
 }
 """How a reason string names each signal."""
 
@@ -98,7 +123,7 @@ def measure_signals(
     transcript: Any,
     score: float,
     alternative_scores: Sequence[float],
-    phrase_distance: float,
+    phrase_distance: float | None = None,
 ) -> dict[str, float]:
     """The calibrator's signals for one utterance with a transcript.
 
@@ -107,20 +132,27 @@ def measure_signals(
         ``no_speech_prob`` may be ``None`` for engines without them: then 0).
     :param score: the sentiment score of the transcript.
     :param alternative_scores: the sentiment scores of ``transcript.alternatives``.
-    :param phrase_distance: phoneme distance of the transcript to the nearest dataset phrase.
+    :param phrase_distance: phoneme distance of the transcript to the nearest dataset phrase,
+        for calibrators that use it (it needs espeak-ng's phonemiser); ``None``: left out.
     """
     sign = 1.0 if score >= 0 else -1.0
     scores = [score, *alternative_scores]
-    speech = trim_silence(samples)
-    return {
+    speech_seconds = trim_silence(samples).size / SAMPLE_RATE
+    words = sum(any(ch.isalpha() for ch in token) for token in str(transcript.text).split())
+    signals = {
         "avg_logprob": float(transcript.avg_logprob or 0.0),
         "no_speech_prob": float(transcript.no_speech_prob or 0.0),
         "nbest_agreement": float(np.mean([sign * s for s in scores])),
         "magnitude": abs(float(score)),
-        "phrase_distance": float(phrase_distance),
-        "log_seconds": math.log(max(speech.size, 1) / SAMPLE_RATE + 0.05),
+        "log_seconds": math.log(speech_seconds + 0.05),
         "snr_db": estimate_snr_db(samples),
+        # a rate, not a length: long clear sentences are not penalised for their length,
+        # while a few words over a long clip (or many over a short one) look misheard
+        "words_per_second": words / (speech_seconds + 0.25),
     }
+    if phrase_distance is not None:
+        signals["phrase_distance"] = float(phrase_distance)
+    return signals
 
 
 @dataclass(frozen=True)
@@ -144,6 +176,10 @@ class Calibrator:
     asr_engine: str
     sentiment_model: str
     metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def uses(self, signal: str) -> bool:
+        """Whether ``signal`` is one of its inputs (``phrase_distance`` costs a phonemiser)."""
+        return signal in self.signals
 
     def applies_to(self, asr_engine: str, sentiment_model: str) -> bool:
         """Whether it was fitted for this engine and sentiment model (no other pair)."""
@@ -205,7 +241,7 @@ class Calibrator:
                 f"cannot read the calibrator {path} ({exc}); fit one with `voicereward calibrate`"
             ) from exc
         sizes = {len(calibrator.mean), len(calibrator.scale), len(calibrator.coefficients)}
-        if sizes != {len(calibrator.signals)} or not set(calibrator.signals) <= set(SIGNALS):
+        if sizes != {len(calibrator.signals)} or not set(calibrator.signals) <= set(ALL_SIGNALS):
             raise CalibrationError(f"calibrator {path}: signals and coefficients do not match")
         return calibrator
 

@@ -1,39 +1,36 @@
-"""``voicereward calibrate``: fit the calibrated confidence on synthesized clips, voices held out.
+"""``voicereward calibrate``: fit the calibrated confidence on speech the product hears.
 
-Three splits, so that no figure is measured on a clip the calibrator or its threshold saw:
+The gate (:class:`voicereward.reward.calibration.Calibrator`, signals
+:data:`voicereward.reward.calibration.SIGNALS`) is fitted and chosen on synthesized clips:
 
-- **fit** (the logistic regression): :data:`FIT_VOICES` (espeak-ng) speaking the
-  :func:`training_phrases` (the 100 dataset phrases and ``corpora/calibration_phrases.csv``,
-  feedback phrases written for this and found in no other list), clean and at 10 dB; and the
-  neural voice :data:`SEEN_NEURAL_VOICE` speaking the even-numbered half of those phrases;
-- **validation** (the default ``min_confidence``): :data:`VALIDATION_VOICES` (other espeak-ng
-  voices) speaking the same phrases, and :data:`SEEN_NEURAL_VOICE` speaking the other half.
-  The threshold is the lowest one at which every condition of the *neural* validation clips
-  meets its wrong-sign limit (:data:`TARGETS`), i.e. the most coverage those limits allow:
-  the gate is for people, and the neural voice is the nearest to a person's speech that
-  ships here (espeak-ng's formant voices mishear two to three times as often; their
-  validation figures are reported beside it);
-- **test** (reported only): the held-out phrases (``corpora/heldout_feedback.csv``, labelled
-  ones) spoken by :data:`TEST_ESPEAK_VOICES` (used nowhere else), by the neural voice of the
-  fit (its phrases held out) and by the neural voice family held out of fitting and
-  validation altogether (``piper:joe``, when the ``piper`` extra is installed), each reported
-  on its own.
+- **fit** (the logistic regression, :data:`FIT_SETS`): the natural corpus's ``fit`` split
+  (``corpora/natural/``, what a trainer might say; each text in one of its four voices,
+  clean and at 10 dB, :func:`voicereward.reward.natural_fit.gate_clips`) and the 100
+  dataset phrases as ``voicereward eval`` speaks them (espeak-ng ``en-us``, ``en-gb``,
+  ``en-us+f3`` and ``hibari:heart``, clean and at 10 dB);
+- **threshold** (the default ``min_confidence``): the lowest at which the natural
+  ``validation`` split (its own voices) has a wrong sign on at most 3% of its clean and 5%
+  of its 10 dB verdict clips, and the dataset clips on at most 4% (the corpus rule,
+  ``corpora/natural/README.md``); the most coverage the rule allows. The dataset check is
+  in-sample: those clips are in the fit, as the dataset phrases always were;
+- the natural ``evaluation`` split and its voices (``piper:joe``, ``en-us+m7``) are never read.
 
-Recognition is the slow part and does not depend on the sentiment model, so transcripts are
-cached per clip (under the cache folder, by the clip's samples and the engine's name and
-options): a refit after a new sentiment model only re-scores text, a few minutes in all.
-Everything is deterministic (seeded noise, beam decoding, Newton's method).
+Recognition is the slow part (about 0.4 s a clip on a free core) and does not depend on the
+sentiment model, so transcripts are cached per clip and engine settings
+(:class:`voicereward.reward.natural_fit.CachedTranscriber`, under the cache folder) and the
+clips are kept there too: a refit after a new sentiment model only re-scores text, a few
+minutes in all. Everything is deterministic (seeded noise, beam decoding, Newton's method).
+
+The dataset-only helpers of the earlier fit (:func:`run_split`, :func:`report_groups`,
+:func:`choose_threshold`) are kept for the scripts under ``eval/`` that use them.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
-import hashlib
 import json
 import os
-import tempfile
-import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable, Sequence
@@ -43,11 +40,10 @@ from typing import Any
 import numpy as np
 
 from voicereward.corpora import CORPORA_DIR, load_dataset
-from voicereward.reward import calibration, evaluation
+from voicereward.reward import calibration, evaluation, natural_fit
 from voicereward.reward.calibration import (
     SIGNALS,
     Calibrator,
-    expected_calibration_error,
     fit_logistic,
     reliability_bins,
 )
@@ -68,15 +64,6 @@ TARGETS = {"clean": (0.03, 0.90), "snr10": (0.06, 0.60)}
 """Per condition: (largest wrong-sign rate, smallest coverage) of the issue's targets. The
 threshold is chosen to meet the wrong-sign limits; the coverage is then reported."""
 
-GROUP_LABELS = {
-    "validation_espeak": "validation, espeak-ng",
-    "validation_neural": f"validation, {SEEN_NEURAL_VOICE} (other phrases)",
-    "test_espeak": "test, unseen espeak-ng",
-    "test_neural": f"test, {SEEN_NEURAL_VOICE}",
-    "test_heldout_family": "test, held-out neural family",
-}
-"""How the plots name the report's groups (all on clips not used for fitting)."""
-
 L2 = 1.0
 """Ridge penalty of the logistic regression (on standardised signals)."""
 
@@ -95,54 +82,45 @@ def training_phrases() -> list[tts.SpokenPhrase]:
     return dataset + read_phrases(CALIBRATION_PHRASES_PATH)
 
 
-class CachedTranscriber:
-    """An ASR engine whose transcripts are kept on disk per clip (by its samples' hash).
-
-    :param engine: the engine (its ``name`` and options fix the cache file).
-    :param path: the JSON cache file; ``None`` keeps nothing.
-    """
-
-    def __init__(self, engine: Any, path: str | os.PathLike | None) -> None:
-        self.engine = engine
-        self.name = engine.name
-        self.path = Path(path) if path else None
-        self._lock = threading.Lock()
-        self._known: dict[str, dict] = {}
-        if self.path is not None and self.path.is_file():
-            self._known = json.loads(self.path.read_text(encoding="utf-8"))
-
-    def transcribe(self, audio: np.ndarray, sample_rate: int | None = None) -> Any:
-        from voicereward.speech.asr import Transcript
-
-        key = hashlib.sha1(np.ascontiguousarray(audio, dtype=np.float32).tobytes()).hexdigest()
-        with self._lock:
-            known = self._known.get(key)
-        if known is not None:
-            return Transcript(**{**known, "alternatives": tuple(known["alternatives"])})
-        transcript = self.engine.transcribe(audio, sample_rate)
-        with self._lock:
-            self._known[key] = dataclasses.asdict(transcript)
-        return transcript
-
-    def transcribe_batch(self, audios: Sequence[np.ndarray], sample_rate: int | None = None):
-        return [self.transcribe(audio, sample_rate) for audio in audios]
-
-    def save(self) -> None:
-        if self.path is not None:
-            from voicereward.files import write_atomic
-
-            with self._lock:
-                write_atomic(self.path, json.dumps(self._known))
+FIT_SETS: tuple[str, ...] = ("natural_fit", "dataset")
+"""The clip sets the logistic regression is fitted on: natural speech and the dataset, both
+what the product hears (fitted on natural speech alone, the gate abstained on a third of the
+dataset's clean clips)."""
 
 
-def _engine_fingerprint(engine: Any) -> str:
-    """The engine's name and the options that change what it hears."""
-    options = {
-        key: repr(value)
-        for key, value in sorted(vars(engine).items())
-        if isinstance(value, (int, float, str, tuple, type(None))) or key == "hint_tokens"
+def gate_clip_sets(folder: str | os.PathLike) -> dict[str, list[Any]]:
+    """Every clip set of the gate's fit, by name: ``natural_fit`` and ``natural_validation``
+    (:func:`natural_fit.gate_clips`) and ``dataset`` (the dataset as ``voicereward eval``
+    speaks it, :func:`natural_fit.dataset_eval_clips`), kept in ``folder``."""
+    folder = Path(folder)
+    return {
+        "natural_fit": natural_fit.gate_clips("fit", folder / "natural"),
+        "natural_validation": natural_fit.gate_clips("validation", folder / "natural"),
+        "dataset": natural_fit.dataset_eval_clips(folder / "dataset_eval"),
     }
-    return hashlib.sha1(f"{engine.name}|{options}".encode()).hexdigest()[:12]
+
+
+# the transcript cache lives with the natural corpus's clips; these names are kept for callers
+CachedTranscriber = natural_fit.CachedTranscriber
+_engine_fingerprint = natural_fit.engine_fingerprint
+
+
+def speak_split(
+    phrases: Sequence[tts.SpokenPhrase],
+    voices: Sequence[str],
+    scratch: Path,
+    split: str,
+    rotate: bool = False,
+) -> list[Any]:
+    """Speak ``phrases`` in ``voices`` x :data:`SNRS_DB` into ``scratch`` and return the clips
+    (``rotate``: phrase ``i`` is spoken by voice ``i mod len(voices)`` only, every voice
+    represented at a third of the cost with three voices)."""
+    for v, voice in enumerate(voices):
+        chosen = [p for i, p in enumerate(phrases) if not rotate or i % len(voices) == v]
+        tts.write_synthesized_set(
+            chosen, _voice_folder(scratch, split, v), voices=[voice], snrs_db=SNRS_DB
+        )
+    return split_clips(scratch, split, len(voices))
 
 
 def run_split(
@@ -154,18 +132,21 @@ def run_split(
     rotate: bool = False,
     progress: Callable[[int], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Speak ``phrases`` in ``voices`` x :data:`SNRS_DB`, run ``feedback`` ungated, and
-    return one record per clip: split, voice, condition, text, label, signals, score,
-    whether it was heard and whether its sign was right / wrong.
+    """Speak ``phrases`` (:func:`speak_split`), run ``feedback`` ungated, and return one
+    record per clip: split, voice, condition, text, label, signals, score, whether it was
+    heard and whether its sign was right / wrong."""
+    clips = speak_split(phrases, voices, scratch, split, rotate)
+    return run_clips(feedback, clips, split, progress)
 
-    ``rotate``: phrase ``i`` is spoken by voice ``i mod len(voices)`` only (every voice
-    represented at a third of the cost with three voices)."""
-    for v, voice in enumerate(voices):
-        chosen = [p for i, p in enumerate(phrases) if not rotate or i % len(voices) == v]
-        tts.write_synthesized_set(
-            chosen, _voice_folder(scratch, split, v), voices=[voice], snrs_db=SNRS_DB
-        )
-    clips = split_clips(scratch, split, len(voices))
+
+def run_clips(
+    feedback: Any,
+    clips: Sequence[Any],
+    split: str,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """One record per clip of ``clips`` (:class:`voicereward.reward.evaluation.Clip`), as
+    :func:`run_split` returns them."""
     records = []
     for start in range(0, len(clips), 8):
         chunk = clips[start : start + 8]
@@ -270,41 +251,6 @@ def _grouped(
     return groups
 
 
-def _report(records, confidences, threshold, strict_threshold) -> dict[str, Any]:
-    """Figures of one group: always answering, at the threshold and at ``strict_threshold``
-    (``strict``: the one the espeak-ng validation clips would choose, for users who want
-    fewer wrong signs); per condition, per voice and condition; ECE over the heard clips."""
-    heard = [(r, p) for r, p in zip(records, confidences, strict=True) if r["heard"]]
-    out: dict[str, Any] = {
-        "ece": expected_calibration_error([p for _, p in heard], [r["right"] for r, _ in heard])
-        if heard
-        else None,
-        "heard": len(heard),
-    }
-    for name, key in (
-        ("by_condition", lambda r: r["condition"]),
-        ("by_voice_condition", lambda r: f"{r['voice']}/{r['condition']}"),
-    ):
-        out[name] = {
-            group: {
-                "always_answer": gate_figures(*pairs, None),
-                "gated": gate_figures(*pairs, threshold),
-                "strict": gate_figures(*pairs, strict_threshold),
-            }
-            for group, pairs in sorted(_grouped(records, confidences, key).items())
-        }
-    for condition, figures in out["by_condition"].items():
-        if condition in TARGETS:
-            max_wrong, min_coverage = TARGETS[condition]
-            gated = figures["gated"]
-            figures["target"] = {
-                "max_wrong_sign_rate": max_wrong,
-                "min_coverage": min_coverage,
-                "met": gated["wrong_sign_rate"] <= max_wrong and gated["coverage"] >= min_coverage,
-            }
-    return out
-
-
 def fit(
     out: str | os.PathLike | None = None,
     *,
@@ -313,160 +259,162 @@ def fit(
     sentiment: str | None = None,
     use_cache: bool = True,
     progress: Callable[[str], None] | None = None,
+    signals: Sequence[str] = SIGNALS,
+    workers: int = 2,
 ) -> dict[str, Any]:
-    """Fit, choose the threshold, measure, and write the calibrator JSON (and, with
-    ``results_dir``, ``report.json`` and the reliability and risk-coverage PNGs).
+    """Fit the gate on the natural fit clips and the dataset's fit clips, choose its threshold
+    on the natural validation clips by the corpus rule (:func:`natural_fit.choose_threshold`,
+    the dataset clips of ``voicereward eval`` as its dataset check), measure, and write the
+    calibrator JSON (and, with ``results_dir``, ``report.json`` and the reliability and
+    risk-coverage PNGs).
 
     :param out: where to write the calibrator (default: the committed
         ``voicereward/data/calibrator.json``).
     :param results_dir: folder for the report and plots (``None``: none written).
     :param asr, sentiment: the components to calibrate (names as for ``VoiceFeedback``).
-    :param use_cache: reuse cached transcripts of identical clips.
+    :param use_cache: reuse cached transcripts of identical clips (and keep new ones).
     :param progress: called with a line of text now and then.
+    :param signals: the calibrator's inputs (:data:`calibration.ALL_SIGNALS` names).
+    :param workers: processes that transcribe uncached clips (Whisper only).
     :return: the calibrator's metadata.
     """
-    from voicereward.resources import cache_dir
     from voicereward.reward.pipeline import VoiceFeedback
     from voicereward.speech.asr import load_engine
 
     say = progress or (lambda _line: None)
     started = time.perf_counter()
     engine = load_engine(asr)
-    cache = cache_dir() / "calibration" / f"asr-{_engine_fingerprint(engine)}.json"
-    transcriber = CachedTranscriber(engine, cache if use_cache else None)
+    cache = natural_fit.transcript_cache(engine) if use_cache else None
+    transcriber = CachedTranscriber(engine, cache)
     feedback = VoiceFeedback(transcriber, sentiment, min_confidence=None, calibrator=None)
-    neural = tts.neural_voices()
-    held_out_family = tuple(v for v in neural if v != SEEN_NEURAL_VOICE)
-    heldout = read_phrases(HELDOUT_PATH)
-    training = training_phrases()
-    plan = [
-        ("fit", training, FIT_VOICES, True),
-        ("fit", training[0::2], (SEEN_NEURAL_VOICE,), False),
-        ("validation", training, VALIDATION_VOICES, True),
-        ("validation", training[1::2], (SEEN_NEURAL_VOICE,), False),
-        ("test", heldout, neural, False),
-        ("test", heldout, TEST_ESPEAK_VOICES, True),
-    ]
-    records: list[dict] = []
-
-    def on_clips(done: int, total: int) -> None:
-        if done % 96 == 0 or done == total:
-            transcriber.save()  # a killed run keeps what it heard
-            say(f"  {done}/{total} clips, {time.perf_counter() - started:.0f} s")
-
-    with tempfile.TemporaryDirectory(prefix="voicereward-calibrate-") as scratch:
-        for split, phrases, voices, rotate in plan:
-            say(f"{split}: {len(phrases)} phrases, voices {', '.join(voices)}")
-            folder = Path(scratch) / f"{split}-{len(records)}"
-            records += run_split(feedback, phrases, voices, folder, split, rotate, on_clips)
-    fitting = [r for r in records if r["split"] == "fit" and r["heard"]]
-    x = _matrix(fitting, SIGNALS)
-    mean, scale = x.mean(axis=0), x.std(axis=0)
-    scale[scale < 1e-6] = 1.0
-    coefficients, intercept = fit_logistic(
-        (x - mean) / scale, np.array([r["right"] for r in fitting], dtype=float), L2
-    )
-    model = Calibrator(
-        signals=SIGNALS,
-        mean=tuple(mean.tolist()),
-        scale=tuple(scale.tolist()),
-        coefficients=tuple(coefficients.tolist()),
-        intercept=intercept,
-        min_confidence=0.0,
-        asr_engine=feedback.asr.name,
-        sentiment_model=feedback.sentiment.name,
-    )
-
-    def confidences(rs):
-        return [model.probability(r["signals"]) if r["heard"] else None for r in rs]
-
-    groups = report_groups(records, held_out_family)
-    validation = groups[THRESHOLD_GROUP]
-    threshold = choose_threshold(validation, confidences(validation))
-    espeak = groups["validation_espeak"]
-    strict_threshold = choose_threshold(espeak, confidences(espeak))
-    reports = {
-        name: _report(rs, confidences(rs), threshold, strict_threshold)
-        for name, rs in groups.items()
-        if rs
+    clips = gate_clip_sets(natural_fit.clip_folder())
+    if asr == "whisper" and use_cache:
+        every = [c.path for members in clips.values() for c in members]
+        say(f"transcribing the clips not cached yet (of {len(every)})...")
+        natural_fit.prefetch(every, transcriber, {}, workers, say)
+    records = {
+        name: (natural_fit.records if name.startswith("natural") else run_clips)(
+            feedback, members, name
+        )
+        for name, members in clips.items()
     }
+    transcriber.save()
+    if "phrase_distance" in signals:
+        natural_fit.add_phrase_distances([r for rs in records.values() for r in rs])
+    model = fit_calibrator(
+        [r for name in FIT_SETS for r in records[name]],
+        signals,
+        feedback.asr.name,
+        feedback.sentiment.name,
+    )
+
+    def confidence(record):
+        return model.probability(record["signals"]) if record["heard"] else None
+
+    validation, dataset = records["natural_validation"], records["dataset"]
+    threshold = natural_fit.choose_threshold(validation, dataset, confidence)
+    rule_met = threshold is not None
+    if threshold is None:  # nothing meets the rule: the validation limits alone
+        threshold = natural_fit.choose_threshold(validation, [], confidence) or 1.0
+    figures = natural_fit.summary(validation, dataset, confidence, threshold)
+    figures["dataset"]["asr_exact_clean_espeak"] = natural_fit.exact_rate(
+        [r for r in dataset if r["condition"] == "clean" and r["voice"] in FIT_VOICES]
+    )
     metadata = {
         "created_by": "voicereward calibrate (voicereward.reward.calibration_fit.fit)",
         "seconds": round(time.perf_counter() - started, 1),
         "model": f"logistic regression on standardised signals, L2 {L2}",
+        "sentiment_files": natural_fit.sentiment_files(),
         "splits": {
             "fit": {
-                "voices": list(FIT_VOICES),
-                "phrases": "dataset + calibration_phrases.csv",
-                "neural_voice": SEEN_NEURAL_VOICE,
-                "neural_phrases": "the even-numbered half of the same",
-                "clips_heard": len(fitting),
+                "natural": "corpora/natural/fit.csv (verdict texts)",
+                "natural_voices": list(natural_fit.SPLIT_VOICES["fit"]),
+                "natural_rotated_voices": list(natural_fit.FIT_ROTATED),
+                "dataset": "the 100 dataset phrases, as voicereward eval speaks them",
+                "dataset_voices": list(natural_fit.DATASET_VOICES),
+                "clips_heard": sum(
+                    r["heard"] and r["label"] != 0 for name in FIT_SETS for r in records[name]
+                ),
             },
             "validation": {
-                "voices": list(VALIDATION_VOICES),
-                "phrases": "dataset + calibration_phrases.csv",
-                "neural_voice": SEEN_NEURAL_VOICE,
-                "neural_phrases": "the odd-numbered half of the same",
-                "use": "min_confidence, on the neural voice's clips",
+                "natural": "corpora/natural/validation.csv",
+                "voices": list(natural_fit.SPLIT_VOICES["validation"]),
+                "use": "min_confidence (the corpus rule)",
             },
-            "test": {
-                "voices": list(TEST_ESPEAK_VOICES + neural),
-                "held_out_family": list(held_out_family),
-                "phrases": "heldout_feedback.csv (labelled)",
-                "use": "reported only",
+            "dataset_check": {
+                "phrases": "the fit's dataset clips (in-sample, as voicereward eval hears them)",
+                "voices": list(natural_fit.DATASET_VOICES),
+                "use": "the rule's dataset limit on the wrong sign behind the gate",
             },
             "conditions": [tts.condition_name(s) for s in SNRS_DB],
         },
-        "threshold_rule": "lowest threshold meeting the wrong-sign limit in every condition of "
-        "the neural validation clips",
-        "strict_threshold": strict_threshold,
-        "strict_threshold_rule": "the same on the espeak-ng validation clips (reported only)",
-        "targets": {
-            k: {"max_wrong_sign_rate": v[0], "min_coverage": v[1]} for k, v in TARGETS.items()
-        },
-        "ece": {name: report["ece"] for name, report in reports.items()},
-        "by_condition": {name: report["by_condition"] for name, report in reports.items()},
+        "threshold_rule": "lowest threshold with wrong sign <= 3% (clean) and <= 5% (10 dB) "
+        "of the natural validation verdict clips and <= 4% of the dataset clips",
+        "rule_met": rule_met,
+        "figures": figures,
     }
     model = dataclasses.replace(model, min_confidence=threshold, metadata=metadata)
     path = model.save(out or calibration.CALIBRATOR_PATH)
     say(f"wrote {path}: min_confidence {threshold:.2f}")
     if results_dir is not None:
-        _write_results(Path(results_dir), model, reports, groups, confidences)
+        _write_results(
+            Path(results_dir), model, {"natural_validation": validation, "dataset": dataset}
+        )
     return metadata
 
 
-def _write_results(folder: Path, model: Calibrator, reports, groups, confidences) -> None:
+def fit_calibrator(
+    records: Sequence[dict], signals: Sequence[str], asr_engine: str, sentiment_model: str
+) -> Calibrator:
+    """The logistic regression on the heard verdict ``records`` (threshold 0: choose it)."""
+    fitting = [r for r in records if r["heard"] and r["label"] != 0]
+    x = _matrix(fitting, signals)
+    mean, scale = x.mean(axis=0), x.std(axis=0)
+    scale[scale < 1e-6] = 1.0
+    coefficients, intercept = fit_logistic(
+        (x - mean) / scale, np.array([r["right"] for r in fitting], dtype=float), L2
+    )
+    return Calibrator(
+        signals=tuple(signals),
+        mean=tuple(mean.tolist()),
+        scale=tuple(scale.tolist()),
+        coefficients=tuple(coefficients.tolist()),
+        intercept=intercept,
+        min_confidence=0.0,
+        asr_engine=asr_engine,
+        sentiment_model=sentiment_model,
+    )
+
+
+def _write_results(folder: Path, model: Calibrator, groups: dict[str, list[dict]]) -> None:
     """report.json, reliability.png and risk_coverage.png of the clips not used for fitting
-    (``groups``: report name -> its records)."""
+    (``groups``: report name -> its records; no-verdict clips are left out of the plots)."""
     from voicereward.files import write_atomic
 
     folder.mkdir(parents=True, exist_ok=True)
     write_atomic(
-        folder / "report.json",
-        json.dumps({"calibrator": model.to_dict(), "reports": reports}, indent=1) + "\n",
+        folder / "report.json", json.dumps({"calibrator": model.to_dict()}, indent=1) + "\n"
     )
+
+    def confidence(r):
+        return model.probability(r["signals"]) if r["heard"] else None
+
     bins, curves = {}, {}
     for name, members in groups.items():
-        if not members:
-            continue
-        label = GROUP_LABELS.get(name, name)
-        ps = confidences(members)
-        heard = [(r, p) for r, p in zip(members, ps, strict=True) if r["heard"]]
-        bins[label] = reliability_bins([p for _, p in heard], [r["right"] for r, _ in heard])
+        members = [r for r in members if r["label"] != 0]
+        heard = [r for r in members if r["heard"]]
+        bins[name] = reliability_bins([confidence(r) for r in heard], [r["right"] for r in heard])
         for condition in ("clean", "snr10"):
-            subset = [
-                (r, p) for r, p in zip(members, ps, strict=True) if r["condition"] == condition
-            ]
-            stand_ins = [_AsFeedback(r, p) for r, p in subset]
-            curves[f"{label}, {condition}"] = evaluation.risk_coverage(
-                stand_ins, [r["label"] for r, _ in subset]
+            subset = [r for r in members if r["condition"] == condition]
+            stand_ins = [_AsFeedback(r, confidence(r)) for r in subset]
+            curves[f"{name}, {condition}"] = evaluation.risk_coverage(
+                stand_ins, [r["label"] for r in subset]
             )
     evaluation.plot_reliability(
         bins, folder / "reliability.png", "reliability on clips not used for fitting"
     )
-    evaluation.plot_risk_coverage(
-        curves, folder / "risk_coverage.png", marks={c: v for c, v in TARGETS.items()}
-    )
+    marks = {c: (limit, 0.0) for c, limit in natural_fit.VALIDATION_MAX_WRONG.items()}
+    evaluation.plot_risk_coverage(curves, folder / "risk_coverage.png", marks=marks)
 
 
 @dataclasses.dataclass(frozen=True)

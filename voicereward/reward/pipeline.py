@@ -32,7 +32,12 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 from voicereward.errors import UserError
-from voicereward.reward.calibration import Calibrator, default_calibrator, measure_signals
+from voicereward.reward.calibration import (
+    PHRASES_CALIBRATOR_PATH,
+    Calibrator,
+    default_calibrator,
+    measure_signals,
+)
 from voicereward.speech.audio import SAMPLE_RATE, AudioError, load_audio
 
 log = logging.getLogger(__name__)
@@ -72,8 +77,20 @@ class Feedback:
             a batch, the batch's time divided by the number of utterances).
         asr_confidence: the engine's own score in [0, 1] (Whisper: exp of the mean token
             log-probability), when it reports one.
-        signals: the calibrator's inputs (:data:`voicereward.reward.calibration.SIGNALS`), for
-            engines that report token log-probabilities.
+        signals: the calibrator's inputs (:func:`voicereward.reward.calibration.measure_signals`;
+            ``phrase_distance`` only for a calibrator that uses it), for engines that report
+            token log-probabilities.
+        intent: what the transcript asks of the robot (:data:`voicereward.language.intent.INTENTS`:
+            praise, criticism, correction, hold, none), read by the default sentiment model's
+            intent head; ``None`` when there is no transcript or no intent reader. Reported
+            also when ``reward`` is ``None`` (what was heard), but a learner should take
+            ``advice`` only from feedback that passed the gate.
+        advice: for a ``correction``, its direction
+            (:data:`voicereward.language.intent.DIRECTIONS`: raise, lower, other_way, more,
+            less); else ``None`` (``hold`` is advice by itself: keep still). In the task's own
+            terms: :func:`voicereward.rl.advice.advised_actions` ``(intent, advice, last)``.
+        intent_confidence: the intent head's probability for ``intent`` (and ``advice``);
+            not calibrated on speech.
     """
 
     transcript: str
@@ -88,6 +105,9 @@ class Feedback:
     seconds: float
     asr_confidence: float | None = None
     signals: dict[str, float] | None = None
+    intent: str | None = None
+    advice: str | None = None
+    intent_confidence: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict of the record."""
@@ -110,13 +130,19 @@ class VoiceFeedback:
             ones; figures in the README); ``None`` always answers. Where no calibrator
             applies (another engine or sentiment model), a number gates the engine's own
             confidence and ``"calibrated"`` turns the gate off.
-        calibrator: ``"default"`` (the committed :mod:`voicereward.reward.calibration` model), a
+        calibrator: ``"default"`` (the committed :mod:`voicereward.reward.calibration` model,
+            fitted on natural trainer speech), ``"phrases"`` (the gate fitted on the 100
+            dataset phrases: more of them answered, too many wrong signs elsewhere), a
             path to a calibrator JSON file, a :class:`~voicereward.reward.calibration.Calibrator`,
             or ``None`` (no calibrated confidence).
         min_magnitude: when > 0, scores with ``|score| < min_magnitude`` give no feedback
             (treat neutral, non-evaluative speech as no feedback).
         strict: raise per-utterance errors instead of returning ``reward=None``.
         max_seconds: longer audio is rejected as invalid.
+        intents: read each transcript's intent and advice (:attr:`Feedback.intent`) from the
+            same encoder pass as its score. ``None`` (default): when the sentiment model is
+            the default student and its intent head loads; ``True``: required (raises if it
+            cannot be read); ``False``: off. The reward does not depend on it.
         asr_options, sentiment_options: passed to the loaders when names are given.
 
     Calling the object is thread-safe: the engines and models are, and it keeps no
@@ -134,6 +160,7 @@ class VoiceFeedback:
         min_magnitude: float = 0.0,
         strict: bool = False,
         max_seconds: float = 30.0,
+        intents: bool | None = None,
         asr_options: dict[str, Any] | None = None,
         sentiment_options: dict[str, Any] | None = None,
     ) -> None:
@@ -170,9 +197,11 @@ class VoiceFeedback:
         self.min_confidence = min_confidence
         self._snapper = None
         self._snapper_lock = threading.Lock()
+        self._uses_distance = self.calibrated and self.calibrator.uses("phrase_distance")
         self.min_magnitude = min_magnitude
         self.strict = strict
         self.max_seconds = max_seconds
+        self.intent_reader = _intent_reader(sentiment, intents)
 
     def __call__(self, audio: Any, sample_rate: int | None = None) -> Feedback:
         """Feedback for one utterance (a path, file bytes, or an array with ``sample_rate``)."""
@@ -205,20 +234,31 @@ class VoiceFeedback:
         heard = [t for t in transcripts.values() if t.text]
         # the transcript and its n-best alternatives, scored in one pass
         texts = [text for t in heard for text in (t.text, *t.alternatives)]
-        scores = iter(self._score(texts))
-        distances = self._phrase_distances([t.text for t in heard if t.avg_logprob is not None])
+        scored, read = self._score(texts)
+        scores, intents = iter(scored), iter(read)
+        # the phoneme distance needs espeak-ng's phonemiser: only for a calibrator using it
+        with_signals = [t.text for t in heard if t.avg_logprob is not None]
+        distances = self._phrase_distances(with_signals) if self._uses_distance else None
         sentiment_seconds = (time.perf_counter() - asr_done) / max(len(heard), 1)
         clip_of = dict(zip(valid, samples, strict=True))
         for i, transcript in transcripts.items():  # postprocess: signals, gate and scale
-            score, signals = None, None
+            score, signals, intent = None, None, None
             if transcript.text:
-                score = next(scores)
+                score, intent = next(scores), next(intents)
                 alternative_scores = [next(scores) for _ in transcript.alternatives]
+                for _ in transcript.alternatives:
+                    next(intents)
                 if transcript.avg_logprob is not None:
                     signals = measure_signals(
-                        clip_of[i], transcript, score, alternative_scores, next(distances)
+                        clip_of[i],
+                        transcript,
+                        score,
+                        alternative_scores,
+                        next(distances) if distances is not None else None,
                     )
-            results[i] = self._decide(transcript, score, signals, asr_seconds, sentiment_seconds)
+            results[i] = self._decide(
+                transcript, score, signals, intent, asr_seconds, sentiment_seconds
+            )
         return [r for r in results if r is not None]
 
     # -- steps -----------------------------------------------------------------------------
@@ -240,10 +280,15 @@ class VoiceFeedback:
                 results[i] = self._no_feedback(f"ASR failed: {exc}", start, exc)
         return transcripts
 
-    def _score(self, texts: list[str]) -> list[float]:
+    def _score(self, texts: list[str]) -> tuple[list[float], list[Any]]:
+        """Scores in [-1, 1] and, with an intent reader, intents (else ``None`` each)."""
         if not texts:
-            return []
-        return [max(-1.0, min(1.0, float(s))) for s in self.sentiment.score_batch(texts)]
+            return [], []
+        if self.intent_reader is not None:  # one encoder pass for both
+            scores, intents = self.intent_reader.score_and_read(texts)
+        else:
+            scores, intents = self.sentiment.score_batch(texts), [None] * len(texts)
+        return [max(-1.0, min(1.0, float(s))) for s in scores], intents
 
     def _phrase_distances(self, texts: list[str]):
         """Phoneme distance of each text to the nearest dataset phrase (one espeak-ng load)."""
@@ -258,7 +303,9 @@ class VoiceFeedback:
         self._snapper.sounds(texts)  # converts the new ones in one call
         return iter([self._snapper.nearest(text)[1] for text in texts])
 
-    def _decide(self, transcript, score, signals, asr_seconds, sentiment_seconds) -> Feedback:
+    def _decide(
+        self, transcript, score, signals, intent, asr_seconds, sentiment_seconds
+    ) -> Feedback:
         reason = None
         asr_confidence = transcript.confidence
         confidence = None
@@ -297,6 +344,9 @@ class VoiceFeedback:
             seconds=asr_seconds + (sentiment_seconds if transcript.text else 0.0),
             asr_confidence=asr_confidence,
             signals=signals,
+            intent=None if intent is None else intent.intent,
+            advice=None if intent is None else intent.advice,
+            intent_confidence=None if intent is None else intent.confidence,
         )
 
     def _no_feedback(self, reason: str, start: float, exc: Exception) -> Feedback:
@@ -317,11 +367,36 @@ class VoiceFeedback:
         )
 
 
+def _intent_reader(sentiment: Any, wanted: bool | None) -> Any:
+    """The intent reader sharing the student's encoder, or ``None`` (see ``intents``)."""
+    from voicereward.language.base import STUDENT_MODEL
+    from voicereward.language.intent import IntentModelError, IntentReader
+
+    if wanted is False:
+        return None
+    if getattr(sentiment, "name", None) != STUDENT_MODEL:
+        if wanted:
+            raise UserError(
+                f"intents are read by the default sentiment model's head, not by "
+                f"{getattr(sentiment, 'name', sentiment)!r}; use the default model or intents=False"
+            )
+        return None
+    try:
+        return IntentReader(sentiment)
+    except IntentModelError as exc:
+        if wanted:
+            raise
+        log.warning("no intents: %s", exc)
+        return None
+
+
 def _resolve_calibrator(calibrator: Any) -> Calibrator | None:
     if calibrator is None or isinstance(calibrator, Calibrator):
         return calibrator
     if isinstance(calibrator, str) and calibrator == "default":
         return default_calibrator()
+    if isinstance(calibrator, str) and calibrator == "phrases":
+        return Calibrator.load(PHRASES_CALIBRATOR_PATH)
     return Calibrator.load(calibrator)
 
 
