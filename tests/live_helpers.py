@@ -51,6 +51,8 @@ class ScriptedListener:
 
     def __init__(self) -> None:
         self.reward: float | None = 1.0
+        self.intent: str | None = None  # what it "understood" (None: no intent reader)
+        self.advice: str | None = None
         self.heard = 0
 
     def __call__(self, samples: np.ndarray, sample_rate: int) -> Feedback:
@@ -66,6 +68,9 @@ class ScriptedListener:
             asr_seconds=0.0,
             sentiment_seconds=0.0,
             seconds=0.0,
+            intent=self.intent,
+            advice=self.advice,
+            intent_confidence=None if self.intent is None else 0.9,
         )
 
 

@@ -11,6 +11,7 @@ import click
 from voicereward.cli import options as opt
 from voicereward.cli import quiet
 from voicereward.corpora import NATURAL_SPLITS, NATURAL_VOICES
+from voicereward.reward.intent_eval import INTENT_SPLITS
 
 
 @click.command("eval")
@@ -18,8 +19,9 @@ from voicereward.corpora import NATURAL_SPLITS, NATURAL_VOICES
     "--manifest",
     help="CSV of your own recordings (columns path,text,label,voice,condition; paths "
     "relative to the CSV; optional kind,words columns add the per-kind and per-length "
-    "breakdown, and with kind a label 0 marks a clip with no verdict). Default: speak the "
-    "dataset with synthesized voices.",
+    "breakdown, and with kind a label 0 marks a clip with no verdict; optional intent,advice "
+    "columns give the --intents figures instead). Default: speak the dataset with "
+    "synthesized voices.",
 )
 @click.option(
     "--natural",
@@ -30,11 +32,21 @@ from voicereward.corpora import NATURAL_SPLITS, NATURAL_VOICES
     "evaluation split is frozen: read it once, with settings chosen on validation.",
 )
 @click.option(
+    "--intents",
+    type=click.Choice(INTENT_SPLITS),
+    default=None,
+    help="Speak this intent list (corpora/intents) instead of the dataset and score what was "
+    "understood: intent and a correction's direction, wrong directions (harm) apart from "
+    "abstentions. Default voices piper:joe,en-us+m7 (en-us+m7 without Piper). The "
+    "evaluation list is frozen: read it once, at the end.",
+)
+@click.option(
     "--limit",
     type=opt.count(1, opt.MAX_RUNS),
     default=None,
     metavar="N",
-    help="With --natural: only the first N utterances of each kind (a quick run).",
+    help="With --natural: only the first N utterances of each kind; with --intents, of each "
+    "intent and correction direction (a quick run).",
 )
 @opt.voices_option(
     "Comma-separated or repeated voices for the synthesized set: espeak-ng names and/or "
@@ -74,6 +86,7 @@ from voicereward.corpora import NATURAL_SPLITS, NATURAL_VOICES
 def eval_command(
     manifest: str | None,
     natural: str | None,
+    intents: str | None,
     limit: int | None,
     voices: list[str] | None,
     snrs: list[float | None],
@@ -91,15 +104,26 @@ def eval_command(
 
     from tqdm import tqdm
 
-    from voicereward.reward import evaluation, natural_eval
+    from voicereward.reward import evaluation, intent_eval, natural_eval
     from voicereward.reward.pipeline import VoiceFeedback
     from voicereward.speech import tts
 
-    if natural and manifest:
-        raise click.UsageError("give --natural or --manifest, not both")
-    if limit is not None and not natural:
-        raise click.UsageError("--limit takes the first utterances of a --natural split")
+    given = [
+        n
+        for n, v in (("--natural", natural), ("--intents", intents), ("--manifest", manifest))
+        if v
+    ]
+    if len(given) > 1:
+        raise click.UsageError(f"give {' or '.join(given)}, not both")
+    if limit is not None and not (natural or intents):
+        raise click.UsageError(
+            "--limit takes the first utterances of a --natural split or an --intents list"
+        )
     # a bad voice or manifest fails before the models take seconds to load
+    if intents and not voices:
+        voices, missing = intent_eval.default_voices()
+        if missing:
+            quiet.note(missing)
     if voices or natural:
         tts.check_voices(voices or NATURAL_VOICES[natural])
     clips, skipped = None, []
@@ -109,14 +133,25 @@ def eval_command(
         )
         for bad in skipped:
             click.echo(f"skipped {bad['path']}: {bad['error']}", err=True)
+    of_intents = bool(intents) or (clips is not None and intent_eval.has_intents(clips))
+    if of_intents and (runs > 1 or plots_dir):
+        raise click.UsageError(
+            "the intent figures hear each clip once and draw no plots: leave out --runs and --plots"
+        )
     feedback = VoiceFeedback(
         speech.asr_engine,
         sentiment_model,
         asr_options=speech.engine_options(),
+        **({"intents": True} if of_intents else {}),
         **opt.gate(min_confidence),
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:
-        if natural:
+        if intents:
+            quiet.note(f"synthesizing the intent list {intents}...")
+            clips = intent_eval.synthesize_intents(
+                intents, scratch, voices, snrs or evaluation.DEFAULT_SNRS_DB, limit=limit
+            )
+        elif natural:
             quiet.note(f"synthesizing the natural corpus's {natural} split...")
             clips = natural_eval.synthesize_natural(
                 natural, scratch, voices, snrs or evaluation.DEFAULT_SNRS_DB, limit=limit
@@ -126,15 +161,23 @@ def eval_command(
             clips = evaluation.synthesize_dataset(
                 scratch, voices, snrs or evaluation.DEFAULT_SNRS_DB
             )
-        by_kind = natural_eval.has_kinds(clips)  # the natural corpus, or a manifest with kinds
-        measure = natural_eval.evaluate_natural if by_kind else evaluation.evaluate
+        # the natural corpus, or a manifest with kinds (intents take precedence)
+        by_kind = not of_intents and natural_eval.has_kinds(clips)
         bar_off = not quiet.progress()
-        total = sum(runs if c.label or not by_kind else 1 for c in clips)  # no verdict: once
-        with tqdm(total=total, unit="clip", file=sys.stderr, disable=bar_off) as bar:
-            result = measure(feedback, clips, runs=runs, progress=bar.update)
+        if of_intents:
+            with tqdm(total=len(clips), unit="clip", file=sys.stderr, disable=bar_off) as bar:
+                result = intent_eval.evaluate_intents(feedback, clips, progress=bar.update)
+        else:
+            measure = natural_eval.evaluate_natural if by_kind else evaluation.evaluate
+            total = sum(runs if c.label or not by_kind else 1 for c in clips)  # no verdict: once
+            with tqdm(total=total, unit="clip", file=sys.stderr, disable=bar_off) as bar:
+                result = measure(feedback, clips, runs=runs, progress=bar.update)
     if natural:
         result["natural_split"] = natural
         result["limit_per_kind"] = limit
+    if intents:
+        result["intent_list"] = intents
+        result["limit_per_label"] = limit
     if not mistakes:
         result.pop("mistakes")
     if manifest:
@@ -144,14 +187,17 @@ def eval_command(
             click.echo(f"wrote {path}", err=True)
     if as_json:
         opt.echo_json(result, indent=1)
+        return
+    if of_intents:
+        click.echo(intent_eval.format_intent_report(result))
     else:
-        report = natural_eval.format_report if by_kind else evaluation.format_report
-        click.echo(report(result))
-        for m in result.get("mistakes", []):
-            click.echo(
-                f"  {m['voice']}/{m['condition']}: {m['text']!r} -> "
-                f"{m['transcript']!r} reward={m['reward']} {m['reason'] or ''}"
-            )
+        click.echo((natural_eval.format_report if by_kind else evaluation.format_report)(result))
+    for m in result.get("mistakes", []):
+        heard = f"heard {m['heard']} " if of_intents else ""
+        click.echo(
+            f"  {m['voice']}/{m['condition']}: {m['text']!r} -> {m['transcript']!r} "
+            f"{heard}reward={m['reward']} {m['reason'] or ''}"
+        )
 
 
 @click.command("calibrate")

@@ -336,6 +336,11 @@ class LiveSession(Checkpoints, PageControls):
                 "reward": feedback.reward,
                 "reason": feedback.reason,
                 "confidence": feedback.confidence,
+                # what was understood (logged also when not applied); a feedback learner
+                # takes a correction or hold as advice (voicereward.live.teacher)
+                "intent": feedback.intent,
+                "advice": feedback.advice,
+                "intent_confidence": feedback.intent_confidence,
                 "asr_engine": feedback.asr_engine,
                 "sentiment_model": feedback.sentiment_model,
                 "seconds": feedback.seconds,

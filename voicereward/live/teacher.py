@@ -30,6 +30,12 @@ did a moment before the person *began* to speak, not before the transcript arriv
    whole credit goes to the waiting step: the robot has been still since it was shown, so
    there is nothing else the remark can be about.
 
+**Advice** (issue 30): a feedback whose transcript was understood as a correction ("lower
+it", "the other way") or a ``hold`` ("keep still") and that passed the gate reaches the
+learner as advice: per credited step, the actions it names relative to that step's action
+(:func:`advised_sets`), as the teaching loop gives them; an evaluation reaches it as its value,
+as before. The paper's ``dqn`` takes every feedback's value only, as it always did.
+
 The delay (start of speech minus the waiting step's end) is measured for every feedback, in
 every session (the paper's ``dqn`` too), logged with it and shown on the page. The credit is
 logged with an applied feedback (each credited step's image index, action and weight), so a
@@ -52,6 +58,7 @@ import torch
 
 from voicereward.errors import UserError
 from voicereward.files import write_atomic
+from voicereward.rl.advice import ADVICE_INTENTS, advised_actions
 from voicereward.rl.credit import DEFAULT_SPEECH_WINDOW, CreditWindow, speech_start
 from voicereward.rl.dqn import DQNConfig, QNetwork
 from voicereward.rl.env import TableTaskConfig
@@ -221,6 +228,21 @@ class SpeechClock:
         return next((s for s in reversed(self.shown) if s.step == step), None)
 
 
+def advised_sets(
+    intent: str | None, advice: str | None, actions: list[int]
+) -> list[frozenset[int] | None] | None:
+    """Each credited step's advised actions (:func:`voicereward.rl.advice.advised_actions`,
+    read relative to the step's own action) when the feedback is advice (a correction or
+    ``hold``); None for an evaluation, for a feedback logged before intents were read, and
+    for advice outside the vocabulary (learned from as its value: nothing crashes the loop)."""
+    if intent not in ADVICE_INTENTS:
+        return None
+    try:
+        return [advised_actions(intent, advice, action) for action in actions]
+    except UserError:
+        return None
+
+
 class _Scores:
     """What grading asks of a policy: ``q_values`` whose argmax is its greedy action."""
 
@@ -269,14 +291,21 @@ class LiveTeacher:
         return state_accuracy(policy, self._graded[1], bank.labels, task, preprocessed=True)
 
     def apply(self, event: dict[str, Any]) -> None:
-        """Learn from a logged, applied feedback with its logged credit."""
+        """Learn from a logged, applied feedback with its logged credit; a correction or
+        hold (its ``intent`` and ``advice``) reaches the learner as advice, the sets of
+        actions it names for each credited step's action (:func:`advised_sets`), as the
+        teaching loop gives them (:mod:`voicereward.rl.teaching`). Only applied feedback
+        comes here: what the gate withheld is never advice."""
         credit = event.get("credit") or []
         if credit:
+            actions = [c["action"] for c in credit]
+            advised = advised_sets(event.get("intent"), event.get("advice"), actions)
             self.learner.feedback(
                 [c["obs"] for c in credit],
-                [c["action"] for c in credit],
+                actions,
                 float(event["reward"]),
                 [c["weight"] for c in credit],
+                **({} if advised is None else {"advised": advised}),
             )
 
     @property

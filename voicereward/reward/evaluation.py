@@ -61,6 +61,8 @@ class Clip:
     condition: str
     kind: str | None = None  # the kind of feedback, for the per-kind breakdown
     words: int | None = None  # spoken words, for the per-length breakdown
+    intent: str | None = None  # what the trainer wanted (voicereward.reward.intent_eval)
+    advice: str | None = None  # a correction's direction
 
 
 def read_manifest(path: str | os.PathLike) -> list[Clip]:
@@ -70,7 +72,10 @@ def read_manifest(path: str | os.PathLike) -> list[Clip]:
     ``-1.0`` are accepted). Every problem is reported with its line number. Two columns are
     optional, for :mod:`voicereward.reward.natural_eval`'s breakdown: ``kind`` (the kind of
     feedback; with it, label 0 marks a clip that gives no verdict) and ``words`` (spoken
-    words; counted from the text when the column is absent or the value empty).
+    words; counted from the text when the column is absent or the value empty). Two more,
+    for :mod:`voicereward.reward.intent_eval`'s figures: ``intent`` (one of
+    :data:`voicereward.language.intent.INTENTS`; with it, label 0 is allowed too) and
+    ``advice`` (a correction's direction; empty for the other intents).
 
     Raises:
         ManifestError: the CSV is missing, unreadable or not UTF-8, has a bad header, a bad
@@ -166,7 +171,8 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
     clips = []
     problems = []
     has_kind = "kind" in header
-    labels = (1.0, -1.0, 0.0) if has_kind else (1.0, -1.0)
+    has_intent = "intent" in header
+    labels = (1.0, -1.0, 0.0) if has_kind or has_intent else (1.0, -1.0)
     for line, row in enumerate(rows, 2):
         try:
             label = float(row["label"])
@@ -174,8 +180,10 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
             label = math.nan
         audio = manifest.parent / row["path"]
         words = _manifest_words(row) if has_kind or "words" in header else None
+        intent, advice = row.get("intent") or None, row.get("advice") or None
+        bad_intent = intent_label_problem(intent, advice) if has_intent else None
         if label not in labels:
-            zero = " (or 0, no verdict)" if has_kind else ""
+            zero = " (or 0, no verdict)" if has_kind or has_intent else ""
             problems.append(f"line {line}: label must be 1 or -1{zero}, got {row['label']!r}")
         elif not row["text"]:
             problems.append(f"line {line}: empty text")
@@ -186,6 +194,8 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
                 if given
                 else f"line {line}: the text has no word to count; give its words"
             )
+        elif bad_intent:
+            problems.append(f"line {line}: {bad_intent}")
         elif not row["path"] or not audio.is_file():
             problems.append(f"line {line}: audio file {audio} not found")
         else:
@@ -198,6 +208,8 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
                     row["condition"] or "?",
                     row.get("kind") or None,
                     words,
+                    intent,
+                    advice,
                 )
             )
     if problems:
@@ -208,6 +220,23 @@ def _read_manifest_rows(manifest: Path) -> list[Clip]:
     if not clips:
         raise ManifestError(f"manifest {manifest} lists no clips")
     return clips
+
+
+def intent_label_problem(intent: str | None, advice: str | None) -> str | None:
+    """What is wrong with an intent label (None when it is valid): the intent must be one of
+    :data:`~voicereward.language.intent.INTENTS`, and only a correction has advice, one of
+    :data:`~voicereward.language.intent.DIRECTIONS`."""
+    from voicereward.language.intent import CORRECTION, DIRECTIONS, INTENTS
+
+    if not intent:
+        return "empty intent (the intent column needs a value on every row)"
+    if intent not in INTENTS:
+        return f"intent must be one of {', '.join(INTENTS)}, got {intent!r}"
+    if intent == CORRECTION and advice not in DIRECTIONS:
+        return f"a correction's advice must be one of {', '.join(DIRECTIONS)}, got {advice!r}"
+    if intent != CORRECTION and advice:
+        return f"only a correction has advice; {intent!r} has {advice!r}"
+    return None
 
 
 def _manifest_words(row: dict[str, str]) -> int:

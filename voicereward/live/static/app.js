@@ -181,8 +181,49 @@ async function sendFeedback(step, body, startedAt, recordedAt = null) {
   }
 }
 
+// What an understood intent asks of the robot, in the task's terms (its end moves up or down
+// by the actions downdown, down, keep, up, upup): voicereward/language/intent.py's vocabulary.
+const INTENT_WORDS = {
+  praise: "that was right",
+  criticism: "that was wrong",
+  hold: "keep still (keep)",
+  none: "not feedback for the robot",
+};
+const ADVICE_WORDS = {
+  raise: "raise your end (up, upup)",
+  lower: "lower your end (down, downdown)",
+  other_way: "move the other way",
+  more: "further the same way",
+  less: "less far the same way",
+};
+
+// "— advice: lower your end (down, downdown)" for a correction, "— keep still (keep)" for a
+// hold; whether a learner takes the advice (only a feedback learner, only feedback that was
+// applied: passed the gate) is said in words too, not only by the text's colour.
+function describeIntent(result, learner) {
+  if (!result.intent) return { intent: "–", advice: "", used: false };
+  const words = result.intent === "correction"
+    ? `advice: ${ADVICE_WORDS[result.advice] || "direction not understood"}`
+    : INTENT_WORDS[result.intent] || "";
+  const isAdvice = result.intent === "correction" || result.intent === "hold";
+  const taught = learner === "tamer" || learner === "shaping";
+  let use = "";
+  if (isAdvice && !result.applied) {
+    use = result.reward === null ? "; not used: not understood well enough" : "; not used";
+  } else if (isAdvice && taught) {
+    use = "; given to the learner as advice";
+  } else if (isAdvice && learner === "dqn") {
+    use = "; the DQN learner takes its value only";
+  }
+  return { intent: result.intent, advice: `— ${words}${use}`, used: isAdvice && result.applied && taught };
+}
+
 function showFeedback(result, milliseconds) {
   $("transcript").textContent = result.transcript || "(nothing recognised)";
+  const understood = describeIntent(result, state && state.learner);
+  $("intent").textContent = understood.intent;
+  $("advice").textContent = understood.advice;
+  $("advice").className = understood.used ? "" : "unused";
   const value = $("feedback-value");
   value.textContent = formatSigned(result.reward);
   value.className = result.reward > 0 ? "positive" : result.reward < 0 ? "negative" : "";
