@@ -31,6 +31,7 @@ TRAINING_MODULES = (
     "voicereward.rl.tamer",
     "voicereward.rl.policy_shaping",
     "voicereward.rl.teaching",
+    "voicereward.rl.advice",
 )
 """Modules whose code decides a run's outcome (their hash is stored with each run): every
 module of :mod:`voicereward.rl` that training imports (``tests/test_experiment_fingerprint.py``
