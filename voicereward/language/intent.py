@@ -103,8 +103,9 @@ def pooled_embeddings(student: StudentModel, texts: Sequence[str]) -> Any:
     from voicereward.language.student import mean_pool
 
     tokens = student.preprocess(list(texts))
-    hidden = student.encoder.hidden_states(tokens)
-    return mean_pool(hidden, tokens["attention_mask"])
+    with student.encoder._torch.inference_mode():  # as the student's forward: no autograd
+        hidden = student.encoder.hidden_states(tokens)
+        return mean_pool(hidden, tokens["attention_mask"])
 
 
 class IntentHead:
