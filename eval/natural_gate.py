@@ -144,7 +144,7 @@ def setting_rows(settings: list[str], gate) -> list[dict]:
     for setting in settings:
         cache = caches[setting]
         feedback = feedback_for(setting)
-        records = natural_fit.records(feedback, validation, "validation")
+        records = calibration_fit.run_clips(feedback, validation, "validation")
         dataset = calibration_fit.run_clips(feedback, espeak_clean, "dataset")
         row = {"setting": setting, "options": SETTINGS[setting], "clips": len(validation)}
         if gate is not None and gate.uses("phrase_distance"):
@@ -227,10 +227,7 @@ def gate_records() -> dict[str, list[dict]]:
     every = [c.path for members in sets.values() for c in members]
     natural_fit.prefetch(every, feedback.asr, {}, 2, say)
     records = {
-        name: (natural_fit.records if name.startswith("natural") else calibration_fit.run_clips)(
-            feedback, members, name
-        )
-        for name, members in sets.items()
+        name: calibration_fit.run_clips(feedback, members, name) for name, members in sets.items()
     }
     natural_fit.add_phrase_distances([r for rs in records.values() for r in rs])
     return records

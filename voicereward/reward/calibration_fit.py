@@ -145,8 +145,9 @@ def run_clips(
     split: str,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """One record per clip of ``clips`` (:class:`voicereward.reward.evaluation.Clip`), as
-    :func:`run_split` returns them."""
+    """One record per clip of ``clips`` (:class:`voicereward.reward.evaluation.Clip`, or a
+    :class:`~voicereward.reward.natural_fit.NaturalClip`, whose ``record_fields`` join its
+    record), as :func:`run_split` returns them."""
     records = []
     for start in range(0, len(clips), 8):
         chunk = clips[start : start + 8]
@@ -164,6 +165,7 @@ def run_clips(
                     "heard": result.signals is not None,
                     "right": result.score is not None and result.score * clip.label > 0,
                     "wrong": result.score is not None and result.score * clip.label < 0,
+                    **(clip.record_fields() if hasattr(clip, "record_fields") else {}),
                 }
             )
         if progress is not None:
@@ -292,12 +294,7 @@ def fit(
         every = [c.path for members in clips.values() for c in members]
         say(f"transcribing the clips not cached yet (of {len(every)})...")
         natural_fit.prefetch(every, transcriber, {}, workers, say)
-    records = {
-        name: (natural_fit.records if name.startswith("natural") else run_clips)(
-            feedback, members, name
-        )
-        for name, members in clips.items()
-    }
+    records = {name: run_clips(feedback, members, name) for name, members in clips.items()}
     transcriber.save()
     if "phrase_distance" in signals:
         natural_fit.add_phrase_distances([r for rs in records.values() for r in rs])

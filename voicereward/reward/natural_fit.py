@@ -56,6 +56,21 @@ class NaturalClip:
     voice: str
     condition: str
 
+    @property
+    def label(self) -> int:
+        """The sign under the name :class:`voicereward.reward.evaluation.Clip` gives it."""
+        return self.sign
+
+    def record_fields(self) -> dict[str, Any]:
+        """What a gate record (:func:`voicereward.reward.calibration_fit.run_clips`) adds for a
+        natural clip: the kind and length its figures are broken down by."""
+        return {
+            "kind": self.kind,
+            "words": self.words,
+            "bucket": length_bucket(self.words),
+            "verdict": self.sign != 0,
+        }
+
 
 def load_split(split: str) -> list[dict[str, Any]]:
     """The rows (``text``, ``sign``, ``kind``, ``words``) of ``fit`` or ``validation``.
@@ -272,36 +287,6 @@ def prefetch(
                 say(f"  {min(done, len(todo))}/{len(todo)} clips, {seconds:.0f} s")
     transcriber.save()
     return len(todo)
-
-
-def records(feedback: Any, clips: Sequence[NaturalClip], split: str) -> list[dict[str, Any]]:
-    """Run ``feedback`` (ungated) on ``clips``: one record per clip with the fields of
-    :func:`voicereward.reward.calibration_fit.run_split` (``label`` is the sign, 0 for no
-    verdict) and ``kind``, ``words``, ``bucket``, ``verdict``, ``asr_seconds``."""
-    out = []
-    for start in range(0, len(clips), 16):
-        chunk = clips[start : start + 16]
-        for clip, result in zip(chunk, feedback.batch([str(c.path) for c in chunk]), strict=True):
-            out.append(
-                {
-                    "split": split,
-                    "voice": clip.voice,
-                    "condition": clip.condition,
-                    "text": clip.text,
-                    "label": clip.sign,
-                    "kind": clip.kind,
-                    "words": clip.words,
-                    "bucket": length_bucket(clip.words),
-                    "verdict": clip.sign != 0,
-                    "transcript": result.transcript,
-                    "score": result.score,
-                    "signals": result.signals,
-                    "heard": result.signals is not None,
-                    "right": result.score is not None and result.score * clip.sign > 0,
-                    "wrong": result.score is not None and result.score * clip.sign < 0,
-                }
-            )
-    return out
 
 
 # -- the gate's threshold and figures ---------------------------------------------------------
