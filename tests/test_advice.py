@@ -16,10 +16,13 @@ import torch
 
 from tests.rl_helpers import PHRASES, SCORES
 from voicereward.errors import UserError
+from voicereward.experiments.sources import FeedbackSource
 from voicereward.experiments.teach import (
     TRAINERS,
     TeachCell,
     advice_plan,
+    advice_voice_plan,
+    build_sources,
     default_plan,
     human_fields,
     plan_keys,
@@ -37,7 +40,7 @@ from voicereward.rl.advice import (
 )
 from voicereward.rl.dqn import QNetwork
 from voicereward.rl.env import ACTIONS, ImageConfig, TableTaskConfig, load_images
-from voicereward.rl.feedback import OracleTrainer, TextTrainer
+from voicereward.rl.feedback import OracleTrainer, TextTrainer, VoiceTrainer, record_of
 from voicereward.rl.human import CORRECTION_PHRASES, HumanModel, SimulatedHuman
 from voicereward.rl.policy_shaping import PolicyShapingLearner
 from voicereward.rl.tamer import TamerLearner
@@ -263,6 +266,80 @@ def test_the_hook_takes_what_a_speaking_trainer_heard():
     u = person.watch(0, False, 1.0, action=U, optimal=K)
     assert (u.value, u.intent, u.advice) == (-0.5, "correction", "less")
     assert u.text in CORRECTION_PHRASES["hold", None]
+
+
+def heard_as(readings: dict[str, tuple]):
+    """A stand-in pipeline: the 'audio' is the text; each text's (reward, intent, advice)."""
+
+    def listen(text):
+        reward, intent, advice = readings[text]
+        record = record_of(reward, text, reward, "fake asr", "fake sentiment")
+        return dataclasses.replace(record, intent=intent, advice=advice)
+
+    return listen
+
+
+def test_a_voice_passes_on_what_the_pipeline_heard_of_a_correction():
+    """The spoken correction reaches the learner as the pipeline read it: a direction misheard
+    stays misheard, and one the gate abstained on reaches it as nothing (no advice either)."""
+    readings = {
+        text: (-0.4, "correction", "less") for pool in CORRECTION_PHRASES.values() for text in pool
+    }
+    readings["hold it"] = (None, "hold", None)  # heard, but the gate was unsure
+    trainer = VoiceTrainer(lambda text, voice: text, heard_as(readings), PHRASES, ["v"], 0, {}, {})
+    person = SimulatedHuman(HumanModel(correction_share=1.0), trainer, seed=3)
+    said = [person.watch(i, False, 2.0 * i, action=U, optimal=K) for i in range(40)]
+    said = [u for u in said if u is not None]
+    assert {u.text for u in said} >= {"hold it", "stay there"}  # hold: it should have kept still
+    for u in said:
+        if u.text == "hold it":
+            assert (u.value, u.intent, u.advice) == (None, None, None)
+        else:
+            assert (u.value, u.intent, u.advice) == (-0.4, "correction", "less")
+    assert set(trainer.corrections) == {("v", u.text) for u in said}  # each clip heard once
+
+
+def test_a_voice_without_corrections_or_records_is_refused_clearly():
+    model = HumanModel(correction_share=0.5)
+    values_only = VoiceTrainer(lambda t, v: t, lambda a: -1.0, PHRASES, ["v"], 0, {})
+    with pytest.raises(UserError, match="cannot speak corrections"):
+        SimulatedHuman(model, values_only)  # made without a corrections memo
+    asked = VoiceTrainer(lambda t, v: t, lambda a: -1.0, PHRASES, ["v"], 0, {}, {})
+    person = SimulatedHuman(HumanModel(correction_share=1.0), asked, seed=0)
+    with pytest.raises(UserError, match="Feedback record"):
+        person.watch(0, False, 1.0, action=U, optimal=K)
+
+
+def test_a_source_speaks_its_precomputed_corrections_without_the_pipeline():
+    heard = {"v\thold it": [0.3, "hold", None], "v\tstay there": [None, None, None]}
+    source = FeedbackSource(
+        "voice", [(p.text, p.label) for p in PHRASES], ["v"], {}, {}, 0.0, heard
+    )
+    trainer = source.trainer(0)
+    assert trainer.correction("hold", None, "hold it") == (0.3, "hold", None)
+    assert trainer.correction("hold", None, "stay there") == (None, None, None)
+    plain = dataclasses.replace(source, corrections=None).trainer(0)
+    assert not plain.speaks_corrections
+
+
+def test_the_spoken_advice_plan_keeps_the_evaluative_voice_cells_keys():
+    """Share 0 of the spoken-advice study is the issue-29 clean-voice cell (the voice source
+    without corrections); the correcting cells hear a source of their own."""
+    plan = advice_voice_plan(runs=2)
+    assert {c.source_name for c in plan.cells} == {"voice", "voice+corrections"}
+    voice = FeedbackSource("voice", fingerprint={"voice": 1})
+    sources = {"voice": voice, "voice+corrections": FeedbackSource("voice", fingerprint={"c": 1})}
+    keys = plan_keys(plan, TeachConfig(), sources)
+    old = plan_keys(default_plan(runs=2), TeachConfig(), {t: voice for t in TRAINERS})
+    for learner in ("shaping", "tamer"):
+        assert (
+            keys[TeachCell(learner, "none", "voice", budget=150)]
+            == old[TeachCell(learner, "none", "voice", budget=150)]
+        )
+    every = [k for pairs in keys.values() for _, k in pairs]
+    assert len(set(every)) == len(every)
+    with pytest.raises(UserError, match="unknown trainer"):
+        build_sources(dataclasses.replace(plan, cells=(TeachCell("shaping", "none", "nobody"),)))
 
 
 # --- the teaching loop --------------------------------------------------------------------

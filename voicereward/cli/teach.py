@@ -7,8 +7,11 @@ import click
 from voicereward.cli import options as opt
 from voicereward.cli import quiet
 
-STUDIES = ("feedback", "advice")
-ADVICE_OUT = "eval/results/teach-advice"
+STUDIES = ("feedback", "advice", "advice-voice")
+STUDY_OUT = {
+    "advice": "eval/results/teach-advice",
+    "advice-voice": "eval/results/teach-advice-voice",
+}
 
 
 @click.command("teach")
@@ -19,8 +22,10 @@ ADVICE_OUT = "eval/results/teach-advice"
     show_default=True,
     help="feedback: the issue-29 study (learners x modes x trainers); advice: the exact "
     "person as the only teacher, clean images, policy shaping and TAMER with 0, 50% and 100% "
-    "of criticism spoken as corrections, and corrections that mislead (report in "
-    f"{ADVICE_OUT} unless --out says otherwise).",
+    "of criticism spoken as corrections, and corrections that mislead; advice-voice: the same "
+    "learners taught by the clean voice pipeline, with 0 and 100% of criticism spoken as "
+    "corrections through it (reports in "
+    f"{' and '.join(STUDY_OUT.values())} unless --out says otherwise).",
 )
 @opt.runs_option()
 @opt.list_option(
@@ -88,7 +93,8 @@ def teach_command(
     Wilson intervals), feedbacks and environment steps to it (median, quartiles), and tests
     against the paper's DQN and the no-feedback baseline; resumable (OUT/runs.sqlite).
     With --study advice: the same figures for a person who corrects (says what the robot
-    should have done), tested against evaluative feedback alone.
+    should have done), tested against evaluative feedback alone; --study advice-voice: the
+    same, the corrections spoken through the voice pipeline.
     """
     import time
     from pathlib import Path
@@ -97,11 +103,11 @@ def teach_command(
     from voicereward.experiments.store import ResultStore
     from voicereward.experiments.teach_report import write_teach_report
 
-    if study == "advice":
-        plan = teach.advice_plan(runs, budget)
+    if study in STUDY_OUT:
+        plan = (teach.advice_plan if study == "advice" else teach.advice_voice_plan)(runs, budget)
         source = click.get_current_context().get_parameter_source("out")
         if source == click.core.ParameterSource.DEFAULT:
-            out = ADVICE_OUT
+            out = STUDY_OUT[study]
     else:
         plan = teach.default_plan(runs, optimizers, budget, noisy_budget, reward_budget)
     out_dir = Path(out)
@@ -127,8 +133,10 @@ def teach_command(
         "runs trained by this command": str(result.computed),
     }
     title = "Teaching study: what the trainer's feedback buys"
-    if study == "advice":
+    if study in STUDY_OUT:
         title = "Teaching study: what the trainer's corrections buy (issue 30)"
+        if study == "advice-voice":
+            title += ", spoken through the voice pipeline"
         context["target"] = (
             "median feedbacks to convergence with corrections <= 1/2 of evaluative feedback "
             "alone's, one-sided Mann-Whitney p < 0.01"

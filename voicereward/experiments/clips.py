@@ -59,10 +59,65 @@ def clip_values(
     :return: ``"voice\\ttext"`` -> the pipeline's feedback value (None: not understood)
     :raises ClipsNotCached: ``compute`` is False and some clips are not cached
     """
+
+    def listen(audio: Any) -> float | None:
+        from voicereward.reward.pipeline import to_reward
+        from voicereward.speech.audio import SAMPLE_RATE
+
+        # No gate means the trainer always answers, as in the committed grids (the library's
+        # default now abstains below its calibrated confidence).
+        value = to_reward(audio, SAMPLE_RATE, min_confidence=config.get("min_confidence"))
+        return None if value is None else float(value)
+
+    texts = [text for text, _ in phrases]
+    return _spoken_outputs(
+        texts, config, cache_dir / f"{_digest(config)}.json", on_clip, compute, listen
+    )
+
+
+def correction_values(
+    texts: list[str],
+    config: dict[str, Any],
+    cache_dir: Path,
+    on_clip: Callable[[int, int], None] | None,
+    compute: bool,
+) -> dict[str, list]:
+    """Every (voice, correction text) clip through the pipeline with its intent reader, once:
+    what a :class:`~voicereward.rl.feedback.VoiceTrainer` passes on of a spoken correction
+    (:func:`voicereward.rl.feedback.heard_correction`). Cached as :func:`clip_values` is, in
+    a file of its own (the configuration also names the texts and the intent head).
+
+    :return: ``"voice\\ttext"`` -> ``[value, intent, advice]`` (all None: no feedback)
+    """
+
+    def listen(audio: Any) -> list:
+        from voicereward.reward.pipeline import shared_feedback
+        from voicereward.rl.feedback import heard_correction
+        from voicereward.speech.audio import SAMPLE_RATE
+
+        gate = config.get("min_confidence")
+        return list(heard_correction(shared_feedback(min_confidence=gate)(audio, SAMPLE_RATE)))
+
+    path = cache_dir / f"corrections-{_digest(config)}.json"
+    return _spoken_outputs(texts, config, path, on_clip, compute, listen)
+
+
+def _digest(config: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _spoken_outputs(
+    texts: list[str],
+    config: dict[str, Any],
+    cache_path: Path,
+    on_clip: Callable[[int, int], None] | None,
+    compute: bool,
+    listen: Callable[[Any], Any],
+) -> dict[str, Any]:
+    """``listen`` of every (voice of ``config``, text) clip, synthesised (noise mixed in at
+    the configuration's SNR) and computed once, kept in ``cache_path``."""
     from voicereward.speech import tts
 
-    digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
-    cache_path = cache_dir / f"{digest}.json"
     code = code_fingerprint(PIPELINE_MODULES)
     cached: dict[str, Any] = {"values": {}, "pipeline_code": code}
     if cache_path.is_file():
@@ -73,7 +128,7 @@ def clip_values(
                 cache_path,
             )
     values = cached["values"]
-    wanted = [f"{voice}\t{text}" for voice in config["voices"] for text, _ in phrases]
+    wanted = [f"{voice}\t{text}" for voice in config["voices"] for text in texts]
     missing = [key for key in wanted if key not in values]
     if missing and not compute:
         raise ClipsNotCached(
@@ -81,20 +136,15 @@ def clip_values(
             "run the experiment without --report-only to compute them"
         )
     if missing:
-        from voicereward.reward.pipeline import to_reward
-        from voicereward.speech.audio import SAMPLE_RATE, add_noise
+        from voicereward.speech.audio import add_noise
 
-        snr_db, gate = config.get("snr_db"), config.get("min_confidence")
-        # No gate means the trainer always answers, as in the committed grids (the library's
-        # default now abstains below its calibrated confidence).
-        options = {"min_confidence": gate}
+        snr_db = config.get("snr_db")
         for done, key in enumerate(missing, 1):
             voice, text = key.split("\t", 1)
             audio = tts.synthesize(text, voice)
             if snr_db is not None:  # a stable per-clip noise seed (str hash() is not)
                 audio = add_noise(audio, snr_db, zlib.crc32(f"{key}\t{snr_db:g}".encode()))
-            value = to_reward(audio, SAMPLE_RATE, **options)
-            values[key] = None if value is None else float(value)
+            values[key] = listen(audio)
             if done % 20 == 0 or done == len(missing):  # keep progress if interrupted
                 payload = {"config": config, "pipeline_code": cached["pipeline_code"]}
                 _write_json_atomic(cache_path, payload | {"values": values})

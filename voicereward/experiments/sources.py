@@ -3,7 +3,9 @@ shipped to the workers.
 
 A :class:`FeedbackSource` holds nothing for ``oracle``; the sentiment score of each phrase
 text for ``text``; the full ``audio -> ASR -> sentiment`` output (``to_reward``) of every
-(voice, phrase) clip for ``voice`` (:mod:`~voicereward.experiments.clips`, cached on disk).
+(voice, phrase) clip for ``voice`` (:mod:`~voicereward.experiments.clips`, cached on disk),
+and, for a person who corrects (issue 30), what the pipeline reads of every (voice,
+correction) clip of :data:`voicereward.rl.human.CORRECTION_PHRASES` (value, intent, advice).
 The pipeline is deterministic, so computing each clip once and reusing it is exactly what a
 :class:`~voicereward.rl.feedback.VoiceTrainer` does inside one run. The source's fingerprint
 (part of every run key) holds the pipeline's configuration and a hash of the values
@@ -20,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from voicereward.errors import UserError
-from voicereward.experiments.clips import clip_cache_dir, clip_values
+from voicereward.experiments.clips import clip_cache_dir, clip_values, correction_values
 from voicereward.files import files_sha256
 from voicereward.rl.feedback import TRAINER_KINDS, FeedbackTrainer
 
@@ -40,6 +42,8 @@ class FeedbackSource:
         the pipeline's feedback value, or None when the pipeline understood nothing
     :param fingerprint: what the values depend on (part of every run's key)
     :param flip_fraction: share of feedbacks whose sign is flipped (adversarial; 0: none)
+    :param corrections: ``voice`` with corrections: ``"voice\\ttext"`` -> ``[value, intent,
+        advice]`` of each correction clip; None: the trainer speaks no corrections
     """
 
     kind: str
@@ -48,6 +52,7 @@ class FeedbackSource:
     values: dict[str, float | None] = field(default_factory=dict)
     fingerprint: dict[str, Any] = field(default_factory=dict)
     flip_fraction: float = 0.0
+    corrections: dict[str, list] | None = None
 
     def trainer(self, seed: int) -> FeedbackTrainer:
         """The run's trainer: the same draws as ``feedback.make_trainer(kind, seed)``, its
@@ -65,11 +70,19 @@ class FeedbackSource:
         elif self.kind == "text":
             trainer = TextTrainer(self.values.__getitem__, phrases, seed)
         else:
-            cache = {tuple(key.split("\t", 1)): value for key, value in self.values.items()}
+            cache = {_clip(key): value for key, value in self.values.items()}
+            heard = None
+            if self.corrections is not None:
+                heard = {_clip(key): tuple(value) for key, value in self.corrections.items()}
             trainer = VoiceTrainer(
-                _not_precomputed, _not_precomputed, phrases, self.voices, seed, cache
+                _not_precomputed, _not_precomputed, phrases, self.voices, seed, cache, heard
             )
         return SignFlipTrainer(trainer, self.flip_fraction, seed) if self.flip_fraction else trainer
+
+
+def _clip(key: str) -> tuple[str, str]:
+    voice, text = key.split("\t", 1)
+    return voice, text
 
 
 @dataclass(frozen=True)
@@ -131,6 +144,7 @@ def build_feedback_source(
     snr_db: float | None = None,
     min_confidence: float | str | None = None,
     flip_fraction: float = 0.0,
+    corrections: bool = False,
 ) -> FeedbackSource:
     """Precompute a trainer kind's feedback values (voice: every clip, cached on disk).
 
@@ -149,6 +163,10 @@ def build_feedback_source(
         ``min_confidence``): below it no feedback is given; ``"calibrated"``: the committed
         calibrator's confidence and threshold (its file hash joins the configuration)
     :param flip_fraction: flip the sign of this share of feedbacks (an adversarial trainer)
+    :param corrections: voice: also speak every correction of
+        :data:`voicereward.rl.human.CORRECTION_PHRASES` in every voice through the pipeline
+        (with its intent reader), for a person who corrects; their outputs' hash joins the
+        fingerprint (a source without them keeps the fingerprint it had)
     """
     if not 0.0 <= flip_fraction <= 1.0:
         raise UserError(f"--flip-fraction is a share in [0, 1], got {flip_fraction}")
@@ -175,6 +193,34 @@ def build_feedback_source(
                 "the voice pipeline understood none of the clips (no feedback at all); check "
                 "`voicereward reward` on a clip, or use --trainer text or oracle"
             )
-    values_hash = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
-    fingerprint = config | {"values": values_hash} | flip
-    return FeedbackSource(kind, phrases, voices, values, fingerprint, flip_fraction)
+    fingerprint = config | {"values": _hash(values)} | flip
+    heard = None
+    if corrections:
+        if kind != "voice":
+            raise UserError("only the voice trainer speaks corrections through the pipeline")
+        heard, correction_config = correction_clips(config, cache_dir, on_clip, compute)
+        fingerprint |= {"corrections": correction_config | {"values": _hash(heard)}}
+    return FeedbackSource(kind, phrases, voices, values, fingerprint, flip_fraction, heard)
+
+
+def _hash(values: Any) -> str:
+    return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+
+
+def correction_clips(
+    config: dict[str, Any],
+    cache_dir: Path | None = None,
+    on_clip: Callable[[int, int], None] | None = None,
+    compute: bool = True,
+) -> tuple[dict[str, list], dict[str, Any]]:
+    """What the voice pipeline of ``config`` reads of every correction clip, and the
+    configuration that names them (texts and intent head on top of the pipeline's)."""
+    from voicereward.language.intent import INTENT_HEAD_PATH
+    from voicereward.rl.human import CORRECTION_PHRASES
+
+    texts = sorted({text for pool in CORRECTION_PHRASES.values() for text in pool})
+    extra = {"correction_texts": texts, "intent_head": files_sha256([INTENT_HEAD_PATH])}
+    heard = correction_values(
+        texts, config | extra, cache_dir or clip_cache_dir(), on_clip, compute
+    )
+    return heard, extra

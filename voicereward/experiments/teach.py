@@ -64,11 +64,13 @@ class TeachTrainer:
         """The person's rates (reaction delays and utterance length: the defaults)."""
         return HumanModel(consistency=self.consistency, silence=self.silence)
 
-    def source(self, compute: bool = True) -> FeedbackSource:
-        """Their words' values, computed once (voice: every clip, cached on disk)."""
-        speech = {} if self.kind != "voice" else {"snr_db": self.snr_db}
+    def source(self, compute: bool = True, corrections: bool = False) -> FeedbackSource:
+        """Their words' values, computed once (voice: every clip, cached on disk; with
+        ``corrections``, the correction clips too)."""
+        speech: dict[str, Any] = {} if self.kind != "voice" else {"snr_db": self.snr_db}
         if self.kind == "voice":
             speech["min_confidence"] = self.min_confidence
+            speech["corrections"] = corrections
         return build_feedback_source(self.kind, compute=compute, **speech)
 
 
@@ -87,6 +89,10 @@ pipeline (calibrated gate), clean and at 10 dB SNR, with the pipeline's errors o
 
 NONE_TRAINER = "none"
 """The trainer name of a baseline run (no feedback at all)."""
+
+CORRECTING = "+corrections"
+"""Added to a voice trainer's name for the source of a person who corrects
+(:attr:`TeachCell.source_name`)."""
 
 
 @dataclass(frozen=True)
@@ -122,6 +128,16 @@ class TeachCell:
             return ""
         misleading = ", misleading" if self.advice_adversarial else ""
         return f"{prefix}corrections {100 * self.correction_share:g}%{misleading}"
+
+    @property
+    def source_name(self) -> str:
+        """The name of the feedback source its person speaks with: the trainer's, and
+        ``"<trainer>+corrections"`` for a voice that corrects (its source also holds the
+        spoken corrections: another fingerprint, which the evaluative cells do not take)."""
+        trainer = TRAINERS.get(self.trainer)
+        if self.correction_share > 0 and trainer is not None and trainer.kind == "voice":
+            return self.trainer + CORRECTING
+        return self.trainer
 
     def human_model(self) -> HumanModel | None:
         """The cell's person (None for a baseline that hears nobody)."""
@@ -231,6 +247,26 @@ def advice_plan(
     return TeachPlan(tuple(cells), runs)
 
 
+ADVICE_VOICE_SHARES = (0.0, 1.0)
+"""The spoken-advice study's shares of criticism spoken as corrections."""
+
+
+def advice_voice_plan(
+    runs: int = 30, budget: int = 150, shares: Sequence[float] = ADVICE_VOICE_SHARES
+) -> TeachPlan:
+    """The advice study spoken (``eval/results/teach-advice-voice/``): as
+    :func:`advice_plan`, but the person speaks through the default voice pipeline (clean,
+    calibrated gate: the ``voice`` trainer), its corrections too, so the learner gets what
+    the pipeline heard (a misheard direction, praise, or nothing where the gate abstains).
+    Share 0 is the issue-29 study's clean-voice cell (the same keys)."""
+    cells = [
+        TeachCell(learner, "none", "voice", budget=budget, correction_share=share)
+        for learner in ("shaping", "tamer")
+        for share in shares
+    ]
+    return TeachPlan(tuple(cells), runs)
+
+
 HUMAN_FIELDS_ADDED = {"correction_share": 0.0, "advice_adversarial": False}
 """:class:`HumanModel` fields added after runs were stored: left out of a run's key at their
 default, so a run of a person without them keeps the key it had."""
@@ -277,7 +313,7 @@ def train_teach_job(job: TeachJob, progress: Any = None) -> list[RunRecord]:
         if cell.trainer == NONE_TRAINER:
             human = SimulatedHuman(HumanModel(), seed=seed)  # never heard: budget 0
         else:
-            speak = job.sources[cell.trainer].trainer(seed)
+            speak = job.sources[cell.source_name].trainer(seed)
             human = SimulatedHuman(cell.human_model(), speak, seed)
         result = teach(config, human, worker_images(config.task.images))
         summary = result.summary() | {"cell": cell.name, "cell_fields": asdict(cell)}
@@ -318,7 +354,7 @@ def plan_keys(
         if cell.trainer == NONE_TRAINER:
             model, fingerprint = None, {"trainer": NONE_TRAINER}
         else:
-            model, fingerprint = cell.human_model(), sources[cell.trainer].fingerprint
+            model, fingerprint = cell.human_model(), sources[cell.source_name].fingerprint
         keyed[cell] = [
             (seed, run_key(cell.config(seed, base), model, fingerprint))
             for seed in plan.runs_of(cell)
@@ -338,10 +374,12 @@ def build_sources(
     for name in sorted({c.trainer for c in plan.cells} - {NONE_TRAINER}):
         if name not in TRAINERS:
             raise UserError(f"unknown trainer {name!r}; use one of {', '.join(TRAINERS)}")
+    for name in sorted({c.source_name for c in plan.cells} - {NONE_TRAINER}):
         if on_trainer is not None:
             on_trainer(name)
+        trainer, corrections = name.removesuffix(CORRECTING), name.endswith(CORRECTING)
         try:
-            sources[name] = TRAINERS[name].source(compute)
+            sources[name] = TRAINERS[trainer].source(compute, corrections)
         except ClipsNotCached:
             continue
     return sources
@@ -379,7 +417,7 @@ def run_teach(
     base = base or TeachConfig()
     started = time.perf_counter()
     sources = build_sources(plan, compute, on_trainer)
-    heard = [c for c in plan.cells if c.trainer == NONE_TRAINER or c.trainer in sources]
+    heard = [c for c in plan.cells if c.trainer == NONE_TRAINER or c.source_name in sources]
     plan = TeachPlan(tuple(heard), plan.runs)
     keyed = plan_keys(plan, base, sources)
     stored = store.keys()

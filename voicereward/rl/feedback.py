@@ -152,6 +152,19 @@ def record_of(
     )
 
 
+HeardCorrection = tuple[float | None, str | None, str | None]
+"""What a spoken correction gives the learner: ``(value, intent, advice)``."""
+
+
+def heard_correction(feedback: Feedback) -> HeardCorrection:
+    """What reaches a learner of one spoken correction: its value, intent and advice as the
+    pipeline read them, or ``(None, None, None)`` where the gate gave no feedback (a learner
+    takes advice only from feedback that passed the gate: :attr:`Feedback.intent`)."""
+    if feedback.reward is None:
+        return (None, None, None)
+    return (float(feedback.reward), feedback.intent, feedback.advice)
+
+
 class PhraseLike(Protocol):
     """What a trainer needs of a dataset phrase (:class:`voicereward.corpora.Phrase`)."""
 
@@ -246,6 +259,11 @@ class VoiceTrainer:
     :param seed: seeds the trainer's own choice of phrases and voices
     :param cache: ``(voice, text) -> value`` memo; pass one shared mapping to reuse clips
         across trainers (the pipeline is deterministic)
+    :param corrections: ``(voice, text) -> (value, intent, advice)`` memo of the corrections
+        this trainer speaks (:meth:`correction`); None: it speaks none (a
+        :class:`~voicereward.rl.human.SimulatedHuman` that corrects refuses it). Missing
+        clips are computed by ``to_reward``, which must then return the pipeline's
+        :class:`~voicereward.reward.pipeline.Feedback` (its intent and advice)
     """
 
     label = "voice: synthesized speech -> ASR -> sentiment (the full to_reward pipeline)"
@@ -258,9 +276,11 @@ class VoiceTrainer:
         voices: Sequence[str],
         seed: int = 0,
         cache: MutableMapping[tuple[str, str], float | None] | None = None,
+        corrections: MutableMapping[tuple[str, str], HeardCorrection] | None = None,
     ) -> None:
         if not voices:
             raise UserError("the voice trainer needs at least one voice")
+        self.corrections = corrections
         self.speak = speak
         self.to_reward = to_reward
         self.positive, self.negative = _split_by_label(phrases)
@@ -305,6 +325,29 @@ class VoiceTrainer:
 
     def __call__(self, good: bool) -> float | None:
         return self.clip_value(*self._draw(good))
+
+    @property
+    def speaks_corrections(self) -> bool:
+        """Whether :meth:`correction` can be asked (a correction memo was given)."""
+        return self.corrections is not None
+
+    def correction(self, intent: str, advice: str | None, text: str) -> HeardCorrection:
+        """Speak a correction's words in a drawn voice through the pipeline: what it read,
+        ``(value, intent, advice)`` (:func:`heard_correction`). The meant ``intent`` and
+        ``advice`` are not passed on: the learner gets only what the pipeline heard."""
+        if self.corrections is None:
+            raise UserError("this voice trainer was made without corrections; pass corrections={}")
+        voice = self.voices[self.rng.integers(len(self.voices))]
+        key = (voice, text)
+        if key not in self.corrections:
+            result = self.to_reward(self.speak(text, voice))
+            if not isinstance(result, Feedback):
+                raise UserError(
+                    "a spoken correction needs the pipeline's Feedback record (its intent and "
+                    "advice), not a value: give the voice trainer a VoiceFeedback as to_reward"
+                )
+            self.corrections[key] = heard_correction(result)
+        return self.corrections[key]
 
     def feedback(self, good: bool) -> Feedback:
         """The same draw as a call, as the pipeline's record (transcript, score, confidence)."""
@@ -374,9 +417,11 @@ def voice_trainer(
     seed: int = 0,
     voices: Sequence[str] | None = None,
     cache: MutableMapping[tuple[str, str], float | None] | None = None,
+    corrections: MutableMapping[tuple[str, str], HeardCorrection] | None = None,
 ) -> VoiceTrainer:
     """A :class:`VoiceTrainer`: dataset phrases, the default synthetic voices, and the
-    default :class:`voicereward.reward.pipeline.VoiceFeedback` (loaded on the first clip)."""
+    default :class:`voicereward.reward.pipeline.VoiceFeedback` (loaded on the first clip),
+    which reads intents, so it speaks corrections too (memoised in ``corrections``)."""
     from voicereward.corpora import load_dataset
     from voicereward.reward import pipeline as reward
     from voicereward.speech import tts
@@ -392,6 +437,7 @@ def voice_trainer(
         list(voices or tts.DEFAULT_VOICES),
         seed,
         cache,
+        {} if corrections is None else corrections,
     )
 
 

@@ -29,11 +29,13 @@ A :class:`SimulatedHuman` watches the robot's steps end one after another
 spoken by a synthetic voice through the real pipeline (voices, noise, the confidence gate),
 called with the intended sign. Its ``None`` (not understood, or the gate unsure) passes
 through: the person spoke, and nothing reached the learner. A correction reaches the learner
-as ``(intent, advice)`` exactly from the oracle; a trainer that speaks corrections through
-the pipeline plugs in with a ``correction(intent, advice, text)`` method
-(:meth:`SimulatedHuman.say_correction`), which no speaking trainer has yet (the pipeline's
-``Feedback`` does not read intents yet), so a person with corrections and a text or voice
-trainer is refused rather than faked.
+as ``(intent, advice)`` exactly from the oracle; a trainer that speaks corrections plugs in
+with a ``correction(intent, advice, text)`` method (:meth:`SimulatedHuman.say_correction`):
+the :class:`~voicereward.rl.feedback.VoiceTrainer` speaks the words in one of its voices
+through the pipeline and passes on what the pipeline read (its value, intent and advice, or
+nothing where the gate abstained), so a misheard "lift it" can reach the learner as "left
+it", praise, or nothing. A trainer without one (the text trainer) is refused rather than
+faked.
 
 **The existing trainers are its settings.** :class:`~voicereward.rl.feedback.OracleTrainer` is
 ``HumanModel(consistency=1, silence=0)`` with ``speak=OracleTrainer()``;
@@ -181,12 +183,13 @@ class SimulatedHuman:
             f"{model.delay_scale:g}) s (mean {model.mean_delay:.2f} s), "
             f"{model.speech_seconds:g} s utterances; speaking as {self.speak.label}"
         )
+        if model.correction_share > 0 and not speaks_corrections(self.speak):
+            raise UserError(
+                f"{self.speak.label!r} cannot speak corrections (no correction method, or a "
+                "voice trainer made without corrections); use the oracle or a voice trainer "
+                "with corrections, or correction_share 0"
+            )
         if model.correction_share > 0:
-            if not isinstance(self.speak, OracleTrainer) and not hasattr(self.speak, "correction"):
-                raise UserError(
-                    f"{self.speak.label!r} cannot speak corrections (the pipeline does not read "
-                    "intents yet); use the oracle trainer or correction_share 0"
-                )
             self.label += f"; {model.correction_share:.0%} of criticisms as corrections" + (
                 " pointing away from the right action" if model.advice_adversarial else ""
             )
@@ -262,15 +265,26 @@ class SimulatedHuman:
         """What reaches the learner of a correction: ``(value, intent, advice)``.
 
         The exact trainer passes the intent and advice on as they were meant, with its
-        criticism's value (a correction also says the action was wrong). The hook for a
-        speaking trainer: its ``correction(intent, advice, text)`` would speak ``text``
-        through the pipeline and return what the pipeline read (``Feedback.intent/advice``,
-        once the pipeline has them); None where it understood nothing."""
+        criticism's value (a correction also says the action was wrong). A speaking
+        trainer's ``correction(intent, advice, text)`` speaks ``text`` through the pipeline
+        and returns what the pipeline read (``Feedback.reward/intent/advice``); a value of
+        None where it understood nothing or the gate abstained."""
         speak_correction = getattr(self.speak, "correction", None)
         if speak_correction is not None:
             return speak_correction(intent, advice, text)
         value = self.speak(False)
         return (None if value is None else float(value), intent, advice)
+
+
+def speaks_corrections(trainer: FeedbackTrainer) -> bool:
+    """Whether a person speaking through ``trainer`` can correct: the oracle passes the
+    meaning on; another trainer needs a ``correction`` method (and, where it says so, its
+    ``speaks_corrections``)."""
+    if isinstance(trainer, OracleTrainer):
+        return True
+    if not callable(getattr(trainer, "correction", None)):
+        return False
+    return bool(getattr(trainer, "speaks_corrections", True))
 
 
 def human_trainer(
