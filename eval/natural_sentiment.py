@@ -10,10 +10,19 @@ committed one). Reports, per the corpus README's rule 4:
 - for the no-verdict texts (sign 0) the share with ``|score| < 0.5`` (and the ones above);
 - the dataset reference-text accuracy (``corpora/feedback_phrases.csv``; must stay >= 98%).
 
+``--asr-confusions``: the same figures on the development list of the ASR's own confusions
+(rule 4): the default Whisper transcripts of the **validation** clips (both voices' families
+and conditions, cached by ``eval/natural_gate.py transcribe``) that differ from their
+reference, labelled by the training rule (:func:`voicereward.language.training.natural.
+confusion_utterances`: the reference's sign when every verdict word survived, no verdict when
+none did, the rest counted apart as ambiguous). The list is written to
+``eval/results/natural/asr_confusions_validation.csv``.
+
 Examples::
 
     OMP_NUM_THREADS=1 nice -n 10 python eval/natural_sentiment.py
     python eval/natural_sentiment.py --weights /tmp/candidate.safetensors --json out.json
+    python eval/natural_sentiment.py --asr-confusions --json out.json
 """
 
 from __future__ import annotations
@@ -38,6 +47,40 @@ def read_split(split: str) -> list[dict[str, Any]]:
         raise SystemExit(f"split must be one of {SPLITS}, got {split!r} (evaluation is frozen)")
     path = natural.NATURAL_DIR / f"{split}.csv"
     return [{"text": t, "sign": s, "kind": k} for t, s, k in natural.read_natural(path)]
+
+
+CONFUSIONS = (
+    Path(__file__).resolve().parent / "results" / "natural" / "asr_confusions_validation.csv"
+)
+
+
+def confusion_rows() -> tuple[list[dict[str, Any]], dict[str, int]]:
+    """The development list of the ASR's confusions on validation (the module doc), and the
+    counts of the clips left out (same transcript, ambiguous)."""
+    import csv
+
+    import natural_gate  # the clips and the transcript cache (eval/, beside this script)
+
+    cache = natural_gate.transcriber("default")
+    clips = natural_gate.natural_clips("validation")
+    heard = [(c, natural_gate.cached(cache, c.path)) for c in clips]
+    missing = sum(h is None for _, h in heard)
+    if missing:
+        raise SystemExit(
+            f"{missing} validation clips have no cached transcript: run "
+            "eval/natural_gate.py transcribe --settings default first"
+        )
+    CONFUSIONS.parent.mkdir(parents=True, exist_ok=True)
+    with CONFUSIONS.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["text", "transcript", "sign", "voice", "condition"])
+        for clip, transcript in heard:
+            writer.writerow([clip.text, transcript["text"], clip.sign, clip.voice, clip.condition])
+    utterances, skipped = natural.confusion_utterances(
+        CONFUSIONS, natural.VALIDATION_PATH, natural.verdict_words()
+    )
+    rows = [{"text": u.text, "sign": u.label, "kind": u.kind} for u in utterances]
+    return rows, {"clips": len(clips), **skipped}
 
 
 def measure(model: Any, rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -86,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--split", default="validation", choices=SPLITS)
     parser.add_argument("--json", type=Path, help="write the figures and errors here")
     parser.add_argument("--show-errors", action="store_true")
+    parser.add_argument(
+        "--asr-confusions", action="store_true", help="the validation clips' ASR confusions"
+    )
     args = parser.parse_args(argv)
     import torch
 
@@ -96,7 +142,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.weights} not found; pass a student .safetensors", file=sys.stderr)
         return 2
     model = StudentModel(weights_path=args.weights) if args.weights else StudentModel()
-    figures = measure(model, read_split(args.split))
+    if args.asr_confusions:
+        rows, left_out = confusion_rows()
+        args.split = "validation ASR confusions"
+    else:
+        rows, left_out = read_split(args.split), {}
+    figures = measure(model, rows) | ({"left_out": left_out} if left_out else {})
     figures["dataset"] = dataset_accuracy(model)
     kinds = ", ".join(f"{k} {a}/{n}" for k, (a, n) in figures["by_kind"].items())
     print(

@@ -70,8 +70,12 @@ def test_each_intent(reader, label, text):
     ],
 )
 def test_surface_form_keeps_intent_and_advice(reader, text):
-    """Casing, punctuation, a leading filler and "please" change neither intent nor advice."""
+    """Casing, punctuation, a leading filler, "please", and words that address the robot or
+    carry the talk on ("robot,", "okay,", "hey,", "so", "now") change neither intent nor
+    advice."""
     forms = [text, text.upper() + "!", f"Um, {text}.", f"{text}, please", f"please {text}?"]
+    forms += [f"robot, {text}", f"okay, {text}", f"hey, {text}", f"so {text}", f"{text} now"]
+    forms += [f"{text}, robot"]
     found = {(i.intent, i.advice) for i in reader.read(forms)}
     assert len(found) == 1, (text, found)
 

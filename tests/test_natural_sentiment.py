@@ -187,4 +187,4 @@ def test_asr_confusions_use_fit_rows_only_and_label_by_the_verdict_words(tmp_pat
         ("that was really good yeah", 1, "asr_verdict"),
         ("that was the lamp", 0, "asr_garbled"),
     ]
-    assert stats["not_fit"] == 1 and stats["same_or_empty"] == 1 and stats["ambiguous"] == 1
+    assert stats["not_in_split"] == 1 and stats["same_or_empty"] == 1 and stats["ambiguous"] == 1

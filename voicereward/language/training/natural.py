@@ -169,15 +169,31 @@ def _truncated(sources: Sequence[Utterance], verdict: frozenset[str], rng: rando
 def asr_confusions(path: str | Path, verdict: frozenset[str]) -> tuple[list[Utterance], dict]:
     """Training utterances from an ASR confusions file's fit rows (see the module doc)."""
     file = Path(path)
+    out, skipped = confusion_utterances(file, FIT_PATH, verdict)
     with file.open(newline="", encoding="utf-8") as handle:
+        rows = sum(1 for _ in csv.DictReader(handle))
+    stats = {"file": file.name, "sha256": file_sha256(file), "rows": rows, **skipped}
+    return out, stats
+
+
+def confusion_utterances(
+    path: str | Path, split_path: str | Path, verdict: frozenset[str]
+) -> tuple[list[Utterance], Counter]:
+    """The rows of a confusions file (``text, transcript, sign, ...``) whose reference is a
+    text of the split ``split_path`` and whose transcript differs from it, as utterances of
+    kind ``asr_verdict`` (the reference's sign: the transcript keeps every verdict word of the
+    reference) or ``asr_garbled`` (0: it keeps none, or the reference has no verdict); the rest
+    is counted as ``ambiguous``. The fit rows are training material; the validation rows are
+    the development list of the ASR's own confusions (``eval/natural_sentiment.py``)."""
+    with Path(path).open(newline="", encoding="utf-8") as handle:
         rows = list(csv.DictReader(handle))
-    fit = {normalize(t) for t, _, _ in read_natural(FIT_PATH)}
+    split = {normalize(t) for t, _, _ in read_natural(split_path)}
     out: list[Utterance] = []
-    skipped = Counter()
+    skipped: Counter = Counter()
     for row in rows:
         reference, transcript = normalize(row["text"]), normalize(row["transcript"])
-        if reference not in fit:  # validation (or any other) rows are never trained on
-            skipped["not_fit"] += 1
+        if reference not in split:  # another split's rows are never used here
+            skipped["not_in_split"] += 1
             continue
         if not transcript or transcript == reference:
             skipped["same_or_empty"] += 1
@@ -191,8 +207,7 @@ def asr_confusions(path: str | Path, verdict: frozenset[str]) -> tuple[list[Utte
             out.append(Utterance(transcript, sign, "asr_verdict"))
         else:
             skipped["ambiguous"] += 1
-    stats = {"file": file.name, "sha256": file_sha256(file), "rows": len(rows), **skipped}
-    return out, stats
+    return out, skipped
 
 
 def material(
