@@ -66,6 +66,21 @@ class SentimentModelError(UserError):
 # --- the model interface -----------------------------------------------------------------
 
 
+def normalised_texts(texts: Sequence[str]) -> list[tuple[int, str]]:
+    """``(index, normalised text)`` of each text that normalises to some words.
+
+    Every backend scores the normalised text, so casing, punctuation, fillers and contraction
+    spelling (which differ between ASR engines and typists) cannot flip a sign; a text that
+    normalises to nothing is left out (it scores 0.0)."""
+    normalised = [(i, normalize(t)) for i, t in enumerate(texts) if t]
+    return [(i, t) for i, t in normalised if t]
+
+
+def clip_score(value: float) -> float:
+    """A backend's score as a float in [-1, 1]."""
+    return min(1.0, max(-1.0, float(value)))
+
+
 class SentimentModel(ABC):
     """A text -> score in [-1, 1] model; positive feedback scores towards +1.
 
@@ -88,10 +103,7 @@ class SentimentModel(ABC):
     def score_batch(self, texts: Sequence[str]) -> list[float]:
         """Score several texts, normalised (:func:`voicereward.text.normalize`), in one batch."""
         scores = [0.0] * len(texts)
-        # Every backend scores the normalised text, so casing, punctuation, fillers and
-        # contraction spelling (which differ between ASR engines and typists) cannot flip a sign.
-        normalised = [(i, normalize(t)) for i, t in enumerate(texts) if t]
-        indexed = [(i, t) for i, t in normalised if t]
+        indexed = normalised_texts(texts)
         if not indexed:
             return scores
         with self._lock:
@@ -99,7 +111,7 @@ class SentimentModel(ABC):
             outputs = self.forward(inputs)
             values = self.postprocess(outputs)
         for (i, _), value in zip(indexed, values, strict=True):
-            scores[i] = min(1.0, max(-1.0, float(value)))
+            scores[i] = clip_score(value)
         return scores
 
     @abstractmethod

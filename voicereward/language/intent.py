@@ -28,8 +28,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from voicereward.language.base import DATA_DIR, STUDENT_MODEL, SentimentModelError, head_scores
-from voicereward.text import normalize
+from voicereward.language.base import (
+    DATA_DIR,
+    STUDENT_MODEL,
+    SentimentModelError,
+    clip_score,
+    normalised_texts,
+)
 
 if TYPE_CHECKING:
     from voicereward.language.student import StudentModel
@@ -100,12 +105,7 @@ def student_fingerprint(student: StudentModel) -> str:
 def pooled_embeddings(student: StudentModel, texts: Sequence[str]) -> Any:
     """The student's mean-pooled embeddings ``[n, 384]`` of already-normalised, non-empty
     ``texts``: the features of both its sentiment head and the intent head. Not locked."""
-    from voicereward.language.student import mean_pool
-
-    tokens = student.preprocess(list(texts))
-    with student.encoder._torch.inference_mode():  # as the student's forward: no autograd
-        hidden = student.encoder.hidden_states(tokens)
-        return mean_pool(hidden, tokens["attention_mask"])
+    return student.pool(student.preprocess(list(texts)))
 
 
 class IntentHead:
@@ -232,23 +232,18 @@ class IntentReader:
 
         The scores equal ``student.score_batch(texts)`` (same normalisation, same network, same
         clipping to [-1, 1]; 0.0 for a text with no words)."""
-        normalised = [normalize(t) if t else "" for t in texts]
-        indexed = [(i, t) for i, t in enumerate(normalised) if t]
+        indexed = normalised_texts(texts)
         scores = [0.0] * len(texts)
         intents = [SILENT] * len(texts)
         if not indexed:
             return scores, intents
-        import torch
-
         student = self.student
         with self._lock:
             pooled = pooled_embeddings(student, [t for _, t in indexed])
-            with torch.inference_mode():
-                logits = pooled @ student.weight.T + student.bias
-            values = head_scores(logits.softmax(dim=-1))
+            values = student.postprocess(student.head_logits(pooled))
         found = self.head.intents(pooled)
         for (i, _), value, intent in zip(indexed, values, found, strict=True):
-            scores[i] = min(1.0, max(-1.0, float(value)))
+            scores[i] = clip_score(value)
             intents[i] = intent
         return scores, intents
 

@@ -79,10 +79,19 @@ class StudentModel(SentimentModel):
         return self.encoder.tokenize(texts)
 
     def forward(self, inputs: Any) -> Any:
-        torch = self.encoder._torch
-        with torch.inference_mode():
+        return self.head_logits(self.pool(inputs))
+
+    def pool(self, inputs: Any) -> Any:
+        """The mean-pooled sentence embeddings ``[n, 384]`` of tokenised texts: the features
+        of the sentiment head and of the intent head (:mod:`voicereward.language.intent`)."""
+        with self.encoder._torch.inference_mode():  # no autograd bookkeeping at inference
             hidden = self.encoder.hidden_states(inputs)
-            return mean_pool(hidden, inputs["attention_mask"]) @ self.weight.T + self.bias
+            return mean_pool(hidden, inputs["attention_mask"])
+
+    def head_logits(self, pooled: Any) -> Any:
+        """The 3-class sentiment head's logits of pooled embeddings."""
+        with self.encoder._torch.inference_mode():
+            return pooled @ self.weight.T + self.bias
 
     def postprocess(self, outputs: Any) -> list[float]:
         return head_scores(outputs.softmax(dim=-1))
