@@ -11,6 +11,7 @@ import torch
 from voicereward.experiments.store import ResultStore
 from voicereward.experiments.teach import (
     NONE_TRAINER,
+    TRAINERS,
     TeachCell,
     TeachPlan,
     default_plan,
@@ -24,7 +25,7 @@ from voicereward.rl.feedback_replay import FeedbackReplay
 from voicereward.rl.human import HumanModel, SimulatedHuman
 from voicereward.rl.policy_shaping import PolicyShapingLearner
 from voicereward.rl.tamer import TamerLearner
-from voicereward.rl.teaching import TeachConfig, teach
+from voicereward.rl.teaching import LEARNER_MIN_CONFIDENCE, TeachConfig, teach
 
 TINY = ImageConfig(train_per_class=20, test_per_class=10, nuisance=0.0)
 
@@ -161,6 +162,25 @@ def test_the_study_keys_differ_per_cell_and_seed():
     }
     keys = [k for pairs in plan_keys(plan, TeachConfig(), sources).values() for _, k in pairs]
     assert len(keys) == len(set(keys)) == 3 * len(plan.cells)
+
+
+def test_the_learners_gate_is_lower_than_the_librarys_and_used_where_learners_listen():
+    """A feedback learner is taught through the gate of LEARNER_MIN_CONFIDENCE (the study's
+    voice-learner people, the live page with --learner shaping|tamer); the paper's DQN and
+    to_reward keep the library's calibrated gate."""
+    from voicereward.live.teacher import listener_gate
+    from voicereward.reward.calibration import default_calibrator
+
+    assert 0.5 < LEARNER_MIN_CONFIDENCE < default_calibrator().min_confidence
+    assert listener_gate("shaping") == listener_gate("tamer") == LEARNER_MIN_CONFIDENCE
+    assert listener_gate("dqn") == "calibrated"
+    plan = default_plan(runs=1)
+    budgets = {(c.learner, c.trainer): c.budget for c in plan.cells}
+    for learner in ("shaping", "tamer"):
+        assert budgets[learner, "voice-learner"] == budgets[learner, "voice"]
+        assert budgets[learner, "voice-learner-10db"] == budgets[learner, "voice-10db"]
+    assert TRAINERS["voice-learner"].min_confidence == LEARNER_MIN_CONFIDENCE
+    assert TRAINERS["voice"].min_confidence == "calibrated"
 
 
 @dataclasses.dataclass

@@ -95,7 +95,7 @@ def live_command(
     from voicereward.live.record import SessionRecord
     from voicereward.live.server import serve
     from voicereward.live.session import LiveOptions, LiveSession, resolve_config
-    from voicereward.live.teacher import resolve_learner
+    from voicereward.live.teacher import listener_gate, resolve_learner
     from voicereward.reward.pipeline import VoiceFeedback
     from voicereward.rl.env import ImageConfig, TableTaskConfig
 
@@ -116,10 +116,13 @@ def live_command(
     # folder is made once they have)
     stored = SessionRecord(session_dir).load_config() if Path(session_dir).is_dir() else None
     resolve_config(stored, overrides)
-    resolve_learner(stored, learner)
+    gate = listener_gate(resolve_learner(stored, learner))
     quiet.note("loading the speech and sentiment models...")
     listener = VoiceFeedback(
-        asr_engine, sentiment_model, asr_options=opt.engine_options(asr_engine, snap_vocabulary)
+        asr_engine,
+        sentiment_model,
+        min_confidence=gate,
+        asr_options=opt.engine_options(asr_engine, snap_vocabulary),
     )
     options = LiveOptions(wait_seconds=wait_seconds)
     session = LiveSession(session_dir, listener, overrides, options, learner)

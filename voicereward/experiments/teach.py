@@ -37,7 +37,7 @@ from voicereward.experiments.sources import FeedbackSource, build_feedback_sourc
 from voicereward.experiments.store import ResultStore, RunRecord
 from voicereward.rl.env import TableTaskConfig
 from voicereward.rl.human import HumanModel, SimulatedHuman
-from voicereward.rl.teaching import TeachConfig
+from voicereward.rl.teaching import LEARNER_MIN_CONFIDENCE, TeachConfig
 
 
 @dataclass(frozen=True)
@@ -81,11 +81,17 @@ TRAINERS: dict[str, TeachTrainer] = {
         TeachTrainer("careless", consistency=0.8, silence=0.3),
         TeachTrainer("voice", "voice", min_confidence="calibrated"),
         TeachTrainer("voice-10db", "voice", snr_db=10.0, min_confidence="calibrated"),
+        TeachTrainer("voice-learner", "voice", min_confidence=LEARNER_MIN_CONFIDENCE),
+        TeachTrainer(
+            "voice-learner-10db", "voice", snr_db=10.0, min_confidence=LEARNER_MIN_CONFIDENCE
+        ),
     )
 }
 """The study's people: an exact one; one with 20% wrong signs who leaves 30% of the steps
-silent (studies of real teachers saw about that much silence); and the default voice
-pipeline (calibrated gate), clean and at 10 dB SNR, with the pipeline's errors only."""
+silent (studies of real teachers saw about that much silence); the default voice pipeline
+(calibrated gate), clean and at 10 dB SNR, with the pipeline's errors only; and the same
+pipeline gated at the feedback learners' threshold
+(:data:`~voicereward.rl.teaching.LEARNER_MIN_CONFIDENCE`, ``eval/results/teach-gate/``)."""
 
 NONE_TRAINER = "none"
 """The trainer name of a baseline run (no feedback at all)."""
@@ -200,7 +206,7 @@ def default_plan(
     cells = []
     for learner in ("tamer", "shaping"):
         for trainer in TRAINERS:
-            b = noisy_budget if trainer == "voice-10db" else budget
+            b = noisy_budget if TRAINERS[trainer].snr_db is not None else budget
             cells.append(TeachCell(learner, "none", trainer, budget=b, nuisance=0.0))
     cells.append(TeachCell("dqn", "none", "oracle", budget=budget, nuisance=0.0))
     for learner in ("tamer", "shaping"):

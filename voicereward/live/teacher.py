@@ -64,7 +64,12 @@ from voicereward.rl.dqn import DQNConfig, QNetwork
 from voicereward.rl.env import TableTaskConfig
 from voicereward.rl.evaluation import state_accuracy
 from voicereward.rl.images import STATES, ImageBank
-from voicereward.rl.teaching import TRAINER_ONLY_EPSILON, TeachConfig, make_learner
+from voicereward.rl.teaching import (
+    LEARNER_MIN_CONFIDENCE,
+    TRAINER_ONLY_EPSILON,
+    TeachConfig,
+    make_learner,
+)
 from voicereward.speech.audio import SAMPLE_RATE
 
 LIVE_LEARNERS = ("dqn", "tamer", "shaping")
@@ -96,6 +101,13 @@ def resolve_learner(stored: dict[str, Any] | None, learner: str | None) -> str:
             "or give a new --session folder"
         )
     return trained
+
+
+def listener_gate(learner: str) -> float | str:
+    """The page's confidence gate for ``learner``: a feedback learner's threshold
+    (:data:`voicereward.rl.teaching.LEARNER_MIN_CONFIDENCE`: it loses more by a dropped
+    feedback than by a wrong sign), or the library's calibrated gate for the paper's DQN."""
+    return "calibrated" if learner == "dqn" else LEARNER_MIN_CONFIDENCE
 
 
 @dataclass(frozen=True)

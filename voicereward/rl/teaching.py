@@ -69,6 +69,15 @@ images (development seeds 1000-1005, 100 oracle feedbacks) greedy TAMER converge
 runs, with epsilon 0.5 in 6 of 6. Policy shaping draws its actions from its policy, which
 explores by itself (6 of 6 with no epsilon)."""
 
+LEARNER_MIN_CONFIDENCE = 0.8
+"""The calibrated gate's threshold for a feedback learner (policy shaping, TAMER) taught by
+voice: below it the pipeline gives no feedback. Lower than the library's own (chosen for
+<= 3% wrong signs on natural speech, issue 28), because a learner that weighs feedback by the
+person's consistency loses more by a dropped feedback than by a wrong sign: on development
+seeds 1000-1011, clean voice, policy shaping learned every state within 150 feedbacks in
+12/12 runs at 0.8 against 10/12 at the library's 0.94, with 79% of the clips answered
+against 44% (``eval/results/teach-gate/``)."""
+
 TEACH_IMAGES = ImageConfig(nuisance=0.2)
 """The images of the teaching study: the paper-matched grid's condition (nuisance 0.2)."""
 
