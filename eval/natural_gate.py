@@ -12,6 +12,10 @@ processes). Then:
   exist), then the candidate settings on validation and on the dataset's espeak-ng clips;
 - ``settings``: the settings table on validation (exact transcripts, sign accuracy of the
   transcript, median ms per clip) and the dataset's clean exact rate;
+- ``timing``: the Whisper time per clip of every setting on the same validation clips, in
+  one process and interleaved (a rotating order per clip), so that the machine's load falls
+  on all settings alike; median ms and the ratio to the default, with the load average,
+  added to ``asr_settings.json`` as ``interleaved_timing``;
 - ``gate``: fit the candidate signal sets, choose by the corpus rule, report; with
   ``--write`` also writes ``voicereward/data/calibrator.json`` (as ``voicereward calibrate``
   does). Cached transcripts only: a few minutes, so rerun it after a new sentiment model.
@@ -20,6 +24,7 @@ Never reads ``corpora/natural/evaluation.csv`` or its voices.
 
     nice -n 10 .venv/bin/python eval/natural_gate.py transcribe
     nice -n 10 .venv/bin/python eval/natural_gate.py settings
+    nice -n 10 .venv/bin/python eval/natural_gate.py timing --clips 40
     nice -n 10 .venv/bin/python eval/natural_gate.py gate --write
 """
 
@@ -200,6 +205,121 @@ def print_settings(rows: list[dict]) -> None:
         )
 
 
+TIMING_SETTINGS = ("default", "beam10", "beam5", "no_preference", "pad0.5", "prompt", "tokens12")
+
+
+def timing(settings: list[str], clips: int) -> dict:
+    """Whisper time per clip of every setting on the same validation clips, interleaved.
+
+    One engine per setting (``cpu_threads=1``, in this process), ``clips`` validation clips
+    taken evenly (every k-th); each clip is transcribed by every setting in a rotating order
+    (clip i starts at setting i mod n), so that the machine's load falls on all alike. One
+    untimed warm-up clip per engine first. Reports the median ms per setting, its ratio to
+    the default's median and the median of the per-clip ratios, with the load average before
+    and after. Nothing is cached."""
+    import os
+
+    from voicereward.speech.asr import load_engine
+    from voicereward.speech.audio import SAMPLE_RATE, load_audio
+
+    if "default" not in settings:
+        settings = ["default", *settings]
+    validation = natural_clips("validation")
+    step = max(len(validation) // clips, 1)
+    chosen = validation[::step][:clips]
+    audio = [load_audio(c.path) for c in chosen]
+    engines = {s: load_engine("whisper", cpu_threads=1, **SETTINGS[s]) for s in settings}
+    for engine in engines.values():
+        engine.transcribe(audio[0], SAMPLE_RATE)
+    load_before = os.getloadavg()
+    say(
+        f"timing {len(settings)} settings on {len(chosen)} clips (every {step}th); "
+        f"load {load_before[0]:.2f} {load_before[1]:.2f} {load_before[2]:.2f}"
+    )
+    ms: dict[str, list[float]] = {s: [] for s in settings}
+    started = time.perf_counter()
+    for i, samples in enumerate(audio):
+        order = settings[i % len(settings) :] + settings[: i % len(settings)]
+        for s in order:
+            t0 = time.perf_counter()
+            engines[s].transcribe(samples, SAMPLE_RATE)
+            ms[s].append((time.perf_counter() - t0) * 1000)
+        if (i + 1) % 10 == 0:
+            say(f"{i + 1}/{len(audio)} clips")
+    load_after = os.getloadavg()
+    base = statistics.median(ms["default"])
+    rows = []
+    for s in settings:
+        rows.append(
+            {
+                "setting": s,
+                "options": SETTINGS[s],
+                "median_ms": statistics.median(ms[s]),
+                "mean_ms": statistics.fmean(ms[s]),
+                "ratio_of_medians": statistics.median(ms[s]) / base,
+                "median_clip_ratio": statistics.median(
+                    a / b for a, b in zip(ms[s], ms["default"], strict=True)
+                ),
+            }
+        )
+    result = {
+        "clips": len(chosen),
+        "every": step,
+        "conditions": {k: sum(c.condition == k for c in chosen) for k in ("clean", "snr10")},
+        "cpu_threads": 1,
+        "load_before": list(load_before),
+        "load_after": list(load_after),
+        "wall_s": time.perf_counter() - started,
+        "rows": rows,
+        "ms": ms,
+    }
+    print(
+        f"load average (1/5/15 min) before {load_before[0]:.2f} / {load_before[1]:.2f} / "
+        f"{load_before[2]:.2f}, after {load_after[0]:.2f} / {load_after[1]:.2f} / "
+        f"{load_after[2]:.2f}; {len(chosen)} clips, {result['wall_s']:.0f} s"
+    )
+    print("| setting | median ms | ratio to default (medians) | median per-clip ratio |")
+    print("|---|---|---|---|")
+    for r in rows:
+        print(
+            f"| {r['setting']} | {r['median_ms']:.0f} | {r['ratio_of_medians']:.2f} | "
+            f"{r['median_clip_ratio']:.2f} |"
+        )
+    return result
+
+
+def merge_timing(path: Path, result: dict) -> None:
+    """Add the interleaved timing to the settings table's JSON (``interleaved_timing`` of
+    each row it timed, with the run's clips and load average)."""
+    if not path.is_file():
+        say(f"no {path}: run `settings` first; timing not written")
+        return
+    rows = json.loads(path.read_text())
+    run = {k: v for k, v in result.items() if k not in ("rows", "ms")}
+    timed = {r["setting"]: r for r in result["rows"]}
+    for row in rows:
+        if row["setting"] in timed:
+            t = timed[row["setting"]]
+            row["interleaved_timing"] = {
+                **{k: t[k] for k in ("median_ms", "mean_ms", "ratio_of_medians")},
+                "median_clip_ratio": t["median_clip_ratio"],
+                "ms": result["ms"][row["setting"]],
+                "run": run,
+            }
+    path.write_text(json.dumps(rows, indent=1) + "\n")
+    say(f"timing added to {path}")
+
+
+def keep_timing(path: Path, rows: list[dict]) -> None:
+    """Carry an earlier ``interleaved_timing`` of each setting over to the new rows."""
+    if not path.is_file():
+        return
+    old = {r["setting"]: r for r in json.loads(path.read_text())}
+    for row in rows:
+        if "interleaved_timing" in old.get(row["setting"], {}):
+            row["interleaved_timing"] = old[row["setting"]]["interleaved_timing"]
+
+
 BASE = ("avg_logprob", "no_speech_prob", "nbest_agreement", "magnitude", "snr_db")
 SIGNAL_SETS: dict[str, tuple[str, ...]] = {
     "base+wps": (*BASE, "words_per_second"),
@@ -318,11 +438,14 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--workers", type=int, default=2)
     st = sub.add_parser("settings")
     st.add_argument("--settings", default=",".join(SETTINGS))
+    tm = sub.add_parser("timing", help="interleaved Whisper time per clip of each setting")
+    tm.add_argument("--settings", default=",".join(TIMING_SETTINGS))
+    tm.add_argument("--clips", type=int, default=40)
     g = sub.add_parser("gate")
     g.add_argument("--write", action="store_true", help="also run voicereward calibrate's fit")
     g.add_argument("--before", default=str(CALIBRATOR_PATH), help="the calibrator to compare")
     args = parser.parse_args(argv)
-    if args.command in ("transcribe", "settings"):
+    if args.command in ("transcribe", "settings", "timing"):
         unknown = set(args.settings.split(",")) - set(SETTINGS)
         if unknown:
             parser.error(f"unknown setting(s) {sorted(unknown)}; choose from {list(SETTINGS)}")
@@ -332,9 +455,13 @@ def main(argv: list[str] | None = None) -> int:
         from voicereward.reward.calibration import default_calibrator
 
         rows = setting_rows(args.settings.split(","), default_calibrator())
+        keep_timing(RESULTS / "asr_settings.json", rows)
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "asr_settings.json").write_text(json.dumps(rows, indent=1) + "\n")
         print_settings(rows)
+    elif args.command == "timing":
+        result = timing(args.settings.split(","), args.clips)
+        merge_timing(RESULTS / "asr_settings.json", result)
     else:
         gate(args.write, args.before)
     return 0
