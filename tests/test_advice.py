@@ -325,8 +325,10 @@ def test_a_source_speaks_its_precomputed_corrections_without_the_pipeline():
 def test_the_spoken_advice_plan_keeps_the_evaluative_voice_cells_keys():
     """Share 0 of the spoken-advice study is the issue-29 clean-voice cell (the voice source
     without corrections); the correcting cells hear a source of their own."""
-    plan = advice_voice_plan(runs=2)
+    plan = advice_voice_plan(runs=2, trainers=("voice",))
     assert {c.source_name for c in plan.cells} == {"voice", "voice+corrections"}
+    both = {c.source_name for c in advice_voice_plan(runs=2).cells}
+    assert both == {"voice", "voice+corrections", "voice-learner", "voice-learner+corrections"}
     voice = FeedbackSource("voice", fingerprint={"voice": 1})
     sources = {"voice": voice, "voice+corrections": FeedbackSource("voice", fingerprint={"c": 1})}
     keys = plan_keys(plan, TeachConfig(), sources)

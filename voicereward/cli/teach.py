@@ -23,8 +23,8 @@ STUDY_OUT = {
     help="feedback: the issue-29 study (learners x modes x trainers); advice: the exact "
     "person as the only teacher, clean images, policy shaping and TAMER with 0, 50% and 100% "
     "of criticism spoken as corrections, and corrections that mislead; advice-voice: the same "
-    "learners taught by the clean voice pipeline, with 0 and 100% of criticism spoken as "
-    "corrections through it (reports in "
+    "learners taught by the clean voice pipeline (the library's gate and the learners' gate), "
+    "with 0 and 100% of criticism spoken as corrections through it (reports in "
     f"{' and '.join(STUDY_OUT.values())} unless --out says otherwise).",
 )
 @opt.runs_option()

@@ -256,17 +256,25 @@ def advice_plan(
 ADVICE_VOICE_SHARES = (0.0, 1.0)
 """The spoken-advice study's shares of criticism spoken as corrections."""
 
+ADVICE_VOICE_TRAINERS = ("voice", "voice-learner")
+"""The spoken-advice study's people: the clean voice pipeline with the library's gate, and
+with the feedback learners' (:data:`~voicereward.rl.teaching.LEARNER_MIN_CONFIDENCE`)."""
+
 
 def advice_voice_plan(
-    runs: int = 30, budget: int = 150, shares: Sequence[float] = ADVICE_VOICE_SHARES
+    runs: int = 30,
+    budget: int = 150,
+    shares: Sequence[float] = ADVICE_VOICE_SHARES,
+    trainers: Sequence[str] = ADVICE_VOICE_TRAINERS,
 ) -> TeachPlan:
     """The advice study spoken (``eval/results/teach-advice-voice/``): as
-    :func:`advice_plan`, but the person speaks through the default voice pipeline (clean,
-    calibrated gate: the ``voice`` trainer), its corrections too, so the learner gets what
-    the pipeline heard (a misheard direction, praise, or nothing where the gate abstains).
-    Share 0 is the issue-29 study's clean-voice cell (the same keys)."""
+    :func:`advice_plan`, but the person speaks through the voice pipeline (clean, each of
+    ``trainers``' gates), its corrections too, so the learner gets what the pipeline heard (a
+    misheard direction, praise, or nothing where the gate abstains). Share 0 is the
+    issue-29 study's clean-voice cell of that person (the same keys)."""
     cells = [
-        TeachCell(learner, "none", "voice", budget=budget, correction_share=share)
+        TeachCell(learner, "none", trainer, budget=budget, correction_share=share)
+        for trainer in trainers
         for learner in ("shaping", "tamer")
         for share in shares
     ]
