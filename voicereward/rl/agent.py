@@ -43,7 +43,10 @@ to speak 0.6 s after each step ends::
         if terminated or truncated:
             _, info = env.reset()
 
-With real speech, stamp ``give`` with the time the person began to speak. The live page's
+With real speech, stamp ``give`` with the time the person began to speak, and hear it
+through the learners' gate, ``VoiceFeedback(min_confidence=LEARNER_MIN_CONFIDENCE)``
+(:data:`voicereward.rl.teaching.LEARNER_MIN_CONFIDENCE`): a feedback learner loses more by a
+dropped feedback than by a rare wrong sign. The live page's
 :class:`~voicereward.live.feedback_source.LiveFeedback` says when it showed each step and when
 the person began to speak about it (``time.monotonic()``)::
 
