@@ -183,13 +183,13 @@ class SimulatedHuman:
             f"{model.delay_scale:g}) s (mean {model.mean_delay:.2f} s), "
             f"{model.speech_seconds:g} s utterances; speaking as {self.speak.label}"
         )
-        if model.correction_share > 0 and not speaks_corrections(self.speak):
-            raise UserError(
-                f"{self.speak.label!r} cannot speak corrections (no correction method, or a "
-                "voice trainer made without corrections); use the oracle or a voice trainer "
-                "with corrections, or correction_share 0"
-            )
         if model.correction_share > 0:
+            if not speaks_corrections(self.speak):
+                raise UserError(
+                    f"{self.speak.label!r} cannot speak corrections (no correction method, or "
+                    "a voice trainer made without corrections); use the oracle or a voice "
+                    "trainer with corrections, or correction_share 0"
+                )
             self.label += f"; {model.correction_share:.0%} of criticisms as corrections" + (
                 " pointing away from the right action" if model.advice_adversarial else ""
             )
