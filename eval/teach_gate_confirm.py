@@ -17,8 +17,8 @@ from pathlib import Path
 from voicereward.experiments import teach
 from voicereward.experiments.store import ResultStore
 from voicereward.experiments.teach_report import (
-    _fisher,
-    _rank_test,
+    fisher_more_reached,
+    rank_test,
     summarise_cell,
     write_teach_report,
 )
@@ -58,12 +58,12 @@ def main() -> None:
                     "cell": row["cell"],
                     "against": base["cell"],
                     "reached": [row["reached"], base["reached"], row["runs"]],
-                    "fisher_p_more_reached": _fisher(row, base),
+                    "fisher_p_more_reached": fisher_more_reached(row, base),
                     "median_feedbacks": [
                         row["feedbacks_to_convergence"][1],
                         base["feedbacks_to_convergence"][1],
                     ],
-                    "mann_whitney_p_fewer_feedbacks": _rank_test(
+                    "mann_whitney_p_fewer_feedbacks": rank_test(
                         row["feedbacks_raw"], base["feedbacks_raw"]
                     ),
                 }

@@ -99,7 +99,7 @@ def summarise_cell(cell: TeachCell, records: Sequence[RunRecord]) -> dict[str, A
     }
 
 
-def _rank_test(
+def rank_test(
     treated: Sequence[float | None], baseline: Sequence[float | None], alternative: str = "less"
 ) -> float:
     """One-sided Mann-Whitney U p-value that ``treated`` needs fewer steps (``"less"``; or
@@ -127,19 +127,21 @@ def _advice_test(row: dict[str, Any], base: dict[str, Any]) -> dict[str, Any]:
     test: dict[str, Any] = {"cell": row["cell"], "against": base["cell"]}
     test["median_feedbacks_ratio"] = ratio
     if row["advice_adversarial"]:
-        test["mann_whitney_p_more_feedbacks"] = _rank_test(
+        test["mann_whitney_p_more_feedbacks"] = rank_test(
             row["feedbacks_raw"], base["feedbacks_raw"], "greater"
         )
-        test["fisher_p_fewer_reached"] = _fisher(base, row)
+        test["fisher_p_fewer_reached"] = fisher_more_reached(base, row)
         return test
-    p = _rank_test(row["feedbacks_raw"], base["feedbacks_raw"])
+    p = rank_test(row["feedbacks_raw"], base["feedbacks_raw"])
     test["mann_whitney_p_fewer_feedbacks"] = p
-    test["fisher_p_reached"] = _fisher(row, base)
+    test["fisher_p_reached"] = fisher_more_reached(row, base)
     test["target_met"] = ratio is not None and ratio <= ADVICE_TARGET_RATIO and p < ADVICE_TARGET_P
     return test
 
 
-def _fisher(a: dict[str, Any], b: dict[str, Any], key: str = "reached") -> float:
+def fisher_more_reached(a: dict[str, Any], b: dict[str, Any], key: str = "reached") -> float:
+    """One-sided Fisher's exact p-value that summary row ``a`` has more runs with ``key``
+    (converged within the budget) than row ``b``."""
     from scipy.stats import fisher_exact
 
     table = [[a[key], a["runs"] - a[key]], [b[key], b["runs"] - b[key]]]
@@ -179,7 +181,7 @@ def compare(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                     {
                         "cell": row["cell"],
                         "against": paper["cell"],
-                        "fisher_p_reached": _fisher(row, paper),
+                        "fisher_p_reached": fisher_more_reached(row, paper),
                     }
                 )
         if row["mode"] != "none" and row["trainer"] != NONE_TRAINER:
@@ -194,10 +196,10 @@ def compare(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                         "cell": row["cell"],
                         "against": base["cell"],
                         "median_steps_ratio": ratio,
-                        "mann_whitney_p_fewer_steps": _rank_test(
+                        "mann_whitney_p_fewer_steps": rank_test(
                             row["steps_raw"], base["steps_raw"]
                         ),
-                        "fisher_p_reached": _fisher(row, base),
+                        "fisher_p_reached": fisher_more_reached(row, base),
                     }
                 )
     return tests
