@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 from voicereward.reward import calibration_fit, natural_fit
-from voicereward.reward.calibration import CALIBRATOR_PATH
+from voicereward.reward.calibration import CALIBRATOR_PATH, PHRASES_SIGNALS
 
 RESULTS = Path(__file__).resolve().parent / "results" / "natural"
 CLIPS = natural_fit.clip_folder()
@@ -327,15 +327,7 @@ SIGNAL_SETS: dict[str, tuple[str, ...]] = {
     "base+wps+log_seconds": (*BASE, "words_per_second", "log_seconds"),
     "base+wps+phrase_distance": (*BASE, "words_per_second", "phrase_distance"),
     "base+log_seconds": (*BASE, "log_seconds"),
-    "old7": (
-        "avg_logprob",
-        "no_speech_prob",
-        "nbest_agreement",
-        "magnitude",
-        "phrase_distance",
-        "log_seconds",
-        "snr_db",
-    ),
+    "old7": PHRASES_SIGNALS,
 }
 """The candidate signal sets of the gate (``base``: the ASR, sentiment and noise signals)."""
 

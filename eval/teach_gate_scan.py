@@ -3,15 +3,20 @@ the voice trainer's dataset clips heard once ungated with their calibrated confi
 gate applied at each threshold, the issue-29 clean-voice cell per learner
 (eval/results/teach-gate/README.md).
 
-    python eval/teach_gate_scan.py 0.94,0.8,0.6,0.0 shaping,tamer 12 [OUT_DIR]
+``--held-out``: the same measurement where nothing was fitted or chosen: the trainer speaks
+the natural corpus's frozen evaluation verdict texts in its evaluation voices (``piper:joe``,
+``en-us+m7``), on the study's seeds 0..N-1 (a measurement, nothing chosen on it).
+
+    python eval/teach_gate_scan.py 0.94,0.8,0.6,0.0 shaping,tamer 12 [--out DIR]
+    python eval/teach_gate_scan.py 0.94,0.8 shaping 30 --held-out --out DIR
 """
 
+import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-from voicereward.corpora import load_dataset
+from voicereward.corpora import NATURAL_VOICES, load_dataset, load_natural
 from voicereward.experiments import teach
 from voicereward.experiments.fingerprint import training_code_fingerprint
 from voicereward.experiments.sources import FeedbackSource
@@ -21,13 +26,24 @@ from voicereward.speech.audio import SAMPLE_RATE
 
 
 def main() -> None:
-    if len(sys.argv) < 4:
-        raise SystemExit(__doc__)
-    out = Path(sys.argv[4]) if len(sys.argv) > 4 else Path("/tmp/teach-gate-scan")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("thresholds", help="comma-separated gate thresholds")
+    parser.add_argument("learners", help="comma-separated learners (shaping, tamer)")
+    parser.add_argument("runs", type=int, help="runs per cell")
+    parser.add_argument("--out", type=Path, default=Path("/tmp/teach-gate-scan"))
+    parser.add_argument("--held-out", action="store_true")
+    args = parser.parse_args()
+    out = args.out
     out.mkdir(parents=True, exist_ok=True)
     records_path = out / "records.json"
-    phrases = [(p.text, p.label) for p in load_dataset()]
-    voices = list(tts.DEFAULT_VOICES)
+    if args.held_out:
+        phrases = [(u.text, u.sign) for u in load_natural("evaluation") if u.sign != 0]
+        voices = list(NATURAL_VOICES["evaluation"])
+        seeds = range(args.runs)
+    else:
+        phrases = [(p.text, p.label) for p in load_dataset()]
+        voices = list(tts.DEFAULT_VOICES)
+        seeds = range(1000, 1000 + args.runs)
     if records_path.is_file():
         records = json.loads(records_path.read_text())
     else:
@@ -40,9 +56,8 @@ def main() -> None:
         records_path.write_text(json.dumps(records))
     print("records", len(records), flush=True)
     labels = dict(phrases)
-    thresholds = [float(t) for t in sys.argv[1].split(",")]
-    learners = sys.argv[2].split(",")
-    seeds = range(1000, 1000 + int(sys.argv[3]))
+    thresholds = [float(t) for t in args.thresholds.split(",")]
+    learners = args.learners.split(",")
     code = training_code_fingerprint()
     results = {}
     for t in thresholds:

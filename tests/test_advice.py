@@ -44,7 +44,7 @@ from voicereward.rl.feedback import OracleTrainer, TextTrainer, VoiceTrainer, re
 from voicereward.rl.human import CORRECTION_PHRASES, HumanModel, SimulatedHuman
 from voicereward.rl.policy_shaping import PolicyShapingLearner
 from voicereward.rl.tamer import TamerLearner
-from voicereward.rl.teaching import TeachConfig, teach
+from voicereward.rl.teaching import TeachConfig, shaping_value, teach
 
 DD, D, K, U, UU = range(5)  # downdown, down, keep, up, upup
 
@@ -388,6 +388,12 @@ def test_advice_against_the_right_action_slows_learning(learner, tiny_images):
 def test_the_papers_dqn_takes_advice_as_a_shaping_term(tiny_images):
     result = tiny_run("dqn", 0, tiny_images, 20, correction_share=1.0)
     assert result["spoken"] == 20 and result["advice_credit"]["right"] > 0
+    # the shaping term: +|value| where the taken action is advised, -|value| where not
+    advised = [frozenset({K}), frozenset({U, UU}), None]
+    assert shaping_value(-0.7, K, advised, 0) == pytest.approx(0.7)
+    assert shaping_value(-0.7, K, advised, 1) == pytest.approx(-0.7)
+    assert shaping_value(-0.7, K, advised, 2) == pytest.approx(-0.7)  # says nothing: its value
+    assert shaping_value(0.4, D, None, 0) == pytest.approx(0.4)
 
 
 # --- the study ----------------------------------------------------------------------------

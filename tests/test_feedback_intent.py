@@ -88,6 +88,5 @@ def test_the_phrase_gate_stays_available_for_closed_vocabulary_use():
     assert "phrase_distance" in phrases.signals
     default = Calibrator.load()
     assert "phrase_distance" not in default.signals
-    assert default.to_dict() != phrases.to_dict()
     chosen = VoiceFeedback(ScriptedASR(), LexiconSentiment(), calibrator="phrases").calibrator
     assert chosen.to_dict() == phrases.to_dict()

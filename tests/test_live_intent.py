@@ -16,9 +16,9 @@ from starlette.testclient import TestClient
 from voicereward.language.intent import DIRECTIONS, INTENTS
 from voicereward.live.server import create_app
 from voicereward.live.session import LiveOptions, LiveSession
-from voicereward.live.teacher import UploadTiming, advised_sets
+from voicereward.live.teacher import UploadTiming
 from voicereward.resources import package_path
-from voicereward.rl.advice import KEEP, advised_actions
+from voicereward.rl.advice import KEEP, advised_actions, advised_sets
 from voicereward.rl.env import ImageConfig, TableTaskConfig
 
 FAST = LiveOptions(wait_seconds=0, checkpoint_seconds=0.05, eval_seconds=60)
@@ -154,7 +154,7 @@ def test_a_hold_is_advice_and_an_evaluation_is_not(shaping_session):
     second = next_waiting(session, first["step"])
     speak(session, second)
     wait_for(lambda: len(calls) == 2)
-    assert "advised" not in calls[1][1]  # its value only, as before intents
+    assert calls[1][1]["advised"] is None  # its value only, as before intents
 
 
 def test_a_correction_the_gate_withheld_never_reaches_the_learner(shaping_session):
@@ -166,7 +166,7 @@ def test_a_correction_the_gate_withheld_never_reaches_the_learner(shaping_sessio
     listener.reward, listener.intent, listener.advice = 0.9, "praise", None
     speak(session, step)  # the same step still waits: said again, understood
     wait_for(lambda: calls)
-    assert len(calls) == 1 and "advised" not in calls[0][1]
+    assert len(calls) == 1 and calls[0][1]["advised"] is None
     logged = [e for e in events(session.record.folder) if e["type"] == "feedback"]
     assert [(e["intent"], e["applied"]) for e in logged] == [
         ("correction", False),

@@ -14,6 +14,8 @@ from voicereward.errors import UserError
 from voicereward.reward import natural_fit
 from voicereward.reward.calibration import (
     ALL_SIGNALS,
+    PHRASES_CALIBRATOR_PATH,
+    PHRASES_SIGNALS,
     SIGNALS,
     Calibrator,
     default_calibrator,
@@ -23,16 +25,13 @@ from voicereward.reward.pipeline import VoiceFeedback
 from voicereward.speech.asr import Transcript
 from voicereward.speech.audio import SAMPLE_RATE
 
-OLD_SIGNALS = (
-    "avg_logprob",
-    "no_speech_prob",
-    "nbest_agreement",
-    "magnitude",
-    "phrase_distance",
-    "log_seconds",
-    "snr_db",
-)
+OLD_SIGNALS = PHRASES_SIGNALS
 """The signals of the calibrator committed before issue 28."""
+
+
+def test_the_earlier_gate_lists_its_signals():
+    data = json.loads(PHRASES_CALIBRATOR_PATH.read_text())
+    assert tuple(data["signals"]) == PHRASES_SIGNALS
 
 
 def test_the_fitted_signal_set_has_no_phrase_distance():

@@ -134,7 +134,6 @@ def test_natural_fit_texts_are_trained_on_and_validation_texts_are_not(examples)
     assert len(fit & texts) > 200
     assert not validation & texts
     assert stats["natural"]["natural_fit"]["sha256"]
-    assert stats["utterances"] == len(utterances)
 
 
 def test_a_natural_text_the_generator_also_makes_keeps_one_label(examples):

@@ -142,7 +142,7 @@ def eval_command(
         speech.asr_engine,
         sentiment_model,
         asr_options=speech.engine_options(),
-        **({"intents": True} if of_intents else {}),
+        intents=True if of_intents else None,
         **opt.gate(min_confidence),
     )
     with tempfile.TemporaryDirectory(prefix="voicereward-eval-") as scratch:

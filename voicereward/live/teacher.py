@@ -58,7 +58,7 @@ import torch
 
 from voicereward.errors import UserError
 from voicereward.files import write_atomic
-from voicereward.rl.advice import ADVICE_INTENTS, advised_actions
+from voicereward.rl.advice import advised_sets
 from voicereward.rl.credit import DEFAULT_SPEECH_WINDOW, CreditWindow, speech_start
 from voicereward.rl.dqn import DQNConfig, QNetwork
 from voicereward.rl.env import TableTaskConfig
@@ -240,21 +240,6 @@ class SpeechClock:
         return next((s for s in reversed(self.shown) if s.step == step), None)
 
 
-def advised_sets(
-    intent: str | None, advice: str | None, actions: list[int]
-) -> list[frozenset[int] | None] | None:
-    """Each credited step's advised actions (:func:`voicereward.rl.advice.advised_actions`,
-    read relative to the step's own action) when the feedback is advice (a correction or
-    ``hold``); None for an evaluation, for a feedback logged before intents were read, and
-    for advice outside the vocabulary (learned from as its value: nothing crashes the loop)."""
-    if intent not in ADVICE_INTENTS:
-        return None
-    try:
-        return [advised_actions(intent, advice, action) for action in actions]
-    except UserError:
-        return None
-
-
 class _Scores:
     """What grading asks of a policy: ``q_values`` whose argmax is its greedy action."""
 
@@ -317,7 +302,7 @@ class LiveTeacher:
                 actions,
                 float(event["reward"]),
                 [c["weight"] for c in credit],
-                **({} if advised is None else {"advised": advised}),
+                advised=advised,
             )
 
     @property

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from voicereward import resources
+from voicereward.corpora import count_words
 from voicereward.errors import UserError
 from voicereward.speech.audio import SAMPLE_RATE, trim_silence
 
@@ -56,6 +57,18 @@ PHRASES_CALIBRATOR_PATH = resources.DATA_DIR / "calibrator_phrases.json"
 """The gate of before issue 28, fitted on the 100 dataset phrases (with the phoneme distance to
 them as a signal): for a trainer who says only those phrases (``calibrator="phrases"``), it
 answers more of them; on natural speech it gives too many wrong signs."""
+
+PHRASES_SIGNALS: tuple[str, ...] = (
+    "avg_logprob",
+    "no_speech_prob",
+    "nbest_agreement",
+    "magnitude",
+    "phrase_distance",
+    "log_seconds",
+    "snr_db",
+)
+"""The signals of that earlier gate (:data:`PHRASES_CALIBRATOR_PATH`), in its coefficient
+order: the candidate ``old7`` of the natural corpus's comparison."""
 
 ALL_SIGNALS: tuple[str, ...] = (
     "avg_logprob",
@@ -138,7 +151,7 @@ def measure_signals(
     sign = 1.0 if score >= 0 else -1.0
     scores = [score, *alternative_scores]
     speech_seconds = trim_silence(samples).size / SAMPLE_RATE
-    words = sum(any(ch.isalpha() for ch in token) for token in str(transcript.text).split())
+    words = count_words(str(transcript.text))
     signals = {
         "avg_logprob": float(transcript.avg_logprob or 0.0),
         "no_speech_prob": float(transcript.no_speech_prob or 0.0),

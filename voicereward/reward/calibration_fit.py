@@ -312,7 +312,8 @@ def fit(
     threshold = natural_fit.choose_threshold(validation, dataset, confidence)
     rule_met = threshold is not None
     if threshold is None:  # nothing meets the rule: the validation limits alone
-        threshold = natural_fit.choose_threshold(validation, [], confidence) or 1.0
+        threshold = natural_fit.choose_threshold(validation, [], confidence)
+        threshold = 1.0 if threshold is None else threshold
     figures = natural_fit.summary(validation, dataset, confidence, threshold)
     figures["dataset"]["asr_exact_clean_espeak"] = natural_fit.exact_rate(
         [r for r in dataset if r["condition"] == "clean" and r["voice"] in FIT_VOICES]

@@ -29,6 +29,7 @@ measurement; ``runs > 1`` repeats it and reports the spread, for backends that s
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections import defaultdict
@@ -159,6 +160,54 @@ def read_manifest_table(
             for row in reader
         ]
     return header, missing, rows
+
+
+def first_per(items: Iterable[Any], key: Callable[[Any], str], limit: int | None) -> list[Any]:
+    """The first ``limit`` items of each ``key``, in their order (all when None): a quick run
+    that still holds every kind (of a corpus) or label (of an intent list)."""
+    if limit is None:
+        return list(items)
+    taken: dict[str, int] = defaultdict(int)
+    chosen = []
+    for item in items:
+        if taken[key(item)] < limit:
+            taken[key(item)] += 1
+            chosen.append(item)
+    return chosen
+
+
+def grouped(
+    pairs: Sequence[tuple[Clip, Any]], key: Callable[[Clip], str], order: Sequence[str] = ()
+) -> dict[str, list[tuple[Clip, Any]]]:
+    """``(clip, feedback)`` pairs by ``key(clip)``: the names in ``order`` first, the others as
+    they first come."""
+    groups: dict[str, list[tuple[Clip, Any]]] = defaultdict(list)
+    for clip, feedback in pairs:
+        groups[key(clip)].append((clip, feedback))
+    names = [name for name in order if name in groups] + [n for n in groups if n not in order]
+    return {name: groups[name] for name in names}
+
+
+def pct(value: float | None) -> str:
+    """A share as a report cell: ``"12.5"`` (per cent), ``"-"`` for none."""
+    return "-" if value is None else f"{100 * value:.1f}"
+
+
+def add_manifest_columns(
+    manifest: str | os.PathLike, columns: Sequence[str], values: Callable[[str], dict[str, Any]]
+) -> None:
+    """Append ``columns`` to a synthesized manifest, each row's values ``values(text)`` of
+    its clip's text (the natural corpus's kind and words, an intent list's intent and
+    advice), so that ``eval --manifest`` reads the file back with them."""
+    from voicereward.files import write_atomic
+
+    header, _missing, rows = read_manifest_table(manifest)
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=[*header, *columns])
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({**row, **values(row["text"])})
+    write_atomic(manifest, text.getvalue(), durable=False)
 
 
 def _read_manifest_rows(manifest: Path) -> list[Clip]:

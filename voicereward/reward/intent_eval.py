@@ -42,7 +42,6 @@ heard ones, gated or not (``-``: no intent, e.g. nothing was transcribed).
 from __future__ import annotations
 
 import csv
-import io
 import os
 import time
 from collections import Counter, defaultdict
@@ -52,7 +51,7 @@ from typing import Any
 
 from voicereward.errors import UserError
 from voicereward.reward import evaluation
-from voicereward.reward.evaluation import DEFAULT_SNRS_DB, Clip
+from voicereward.reward.evaluation import DEFAULT_SNRS_DB, Clip, grouped, pct
 
 INTENT_SPLITS: tuple[str, ...] = ("validation", "evaluation")
 """The lists ``eval --intents`` speaks. ``evaluation`` is frozen: read it once, at the end."""
@@ -124,16 +123,7 @@ def load_intent_list(split: str) -> list[IntentRow]:
 def first_per_label(rows: Sequence[IntentRow], limit: int | None) -> list[IntentRow]:
     """The first ``limit`` rows of each label (:func:`label_name`: each intent, each
     correction direction), in list order; all when None."""
-    if limit is None:
-        return list(rows)
-    taken: Counter[str] = Counter()
-    chosen = []
-    for row in rows:
-        name = label_name(row.intent, row.advice)
-        if taken[name] < limit:
-            taken[name] += 1
-            chosen.append(row)
-    return chosen
+    return evaluation.first_per(rows, lambda row: label_name(row.intent, row.advice), limit)
 
 
 def default_voices() -> tuple[tuple[str, ...], str | None]:
@@ -166,7 +156,6 @@ def synthesize_intents(
     :raises UserError: an unknown split; :class:`~voicereward.speech.tts.TTSError` for a voice
         that cannot speak, before anything is written
     """
-    from voicereward.files import write_atomic
     from voicereward.speech import tts
 
     rows = first_per_label(load_intent_list(split), limit)
@@ -177,14 +166,11 @@ def synthesize_intents(
     manifest = tts.write_synthesized_set(
         phrases, out_dir, voices=voices, snrs_db=snrs_db, seed=seed
     )
-    header, _missing, table = evaluation.read_manifest_table(manifest)
-    text = io.StringIO(newline="")
-    writer = csv.DictWriter(text, fieldnames=[*header, "intent", "advice"])
-    writer.writeheader()
-    for line in table:
-        row = by_text[line["text"]]
-        writer.writerow({**line, "intent": row.intent, "advice": row.advice or ""})
-    write_atomic(manifest, text.getvalue(), durable=False)
+    evaluation.add_manifest_columns(
+        manifest,
+        ("intent", "advice"),
+        lambda text: {"intent": by_text[text].intent, "advice": by_text[text].advice or ""},
+    )
     return evaluation.read_manifest(manifest)
 
 
@@ -241,15 +227,6 @@ def intent_figures(pairs: Sequence[tuple[Clip, Any]]) -> dict[str, Any]:
     }
 
 
-def _grouped(
-    pairs: Sequence[tuple[Clip, Any]], key: Callable[[Clip], str]
-) -> dict[str, list[tuple[Clip, Any]]]:
-    groups: dict[str, list[tuple[Clip, Any]]] = defaultdict(list)
-    for clip, feedback in pairs:
-        groups[key(clip)].append((clip, feedback))
-    return dict(groups)
-
-
 def _intent_order(name: str) -> tuple[int, int]:
     """The vocabulary's order: each intent, a correction before its directions."""
     from voicereward.language.intent import DIRECTIONS, INTENTS
@@ -272,9 +249,9 @@ def summarize_intents(clips: Sequence[Clip], feedbacks: Sequence[Any]) -> dict[s
         ("by_voice", lambda c: c.voice),
         ("by_voice_condition", lambda c: f"{c.voice}/{c.condition}"),
     ):
-        result[name] = {k: intent_figures(g) for k, g in sorted(_grouped(pairs, key).items())}
-    by_intent = _grouped(pairs, lambda c: c.intent or NO_INTENT)
-    corrections = _grouped(
+        result[name] = {k: intent_figures(g) for k, g in sorted(grouped(pairs, key).items())}
+    by_intent = grouped(pairs, lambda c: c.intent or NO_INTENT)
+    corrections = grouped(
         [(c, f) for c, f in pairs if c.intent == "correction"],
         lambda c: label_name(c.intent, c.advice),
     )
@@ -346,17 +323,13 @@ def evaluate_intents(
 # --- the report ----------------------------------------------------------------------------
 
 
-def _pct(value: float | None) -> str:
-    return "-" if value is None else f"{100 * value:.1f}"
-
-
 def _row(name: str, fig: dict[str, Any]) -> str:
     sign = fig["sign"]
     return (
-        f"{name:<30}{fig['n']:>5}{_pct(fig['coverage']):>7}{_pct(fig['intent_rate']):>8}"
-        f"{_pct(fig['intent_rate_all']):>8}{_pct(fig['wrong_direction_rate']):>7}"
-        f"{_pct(fig['wrong_direction_ungated_rate']):>7}{_pct(sign['correct_sign_rate']):>7}"
-        f"{_pct(sign['wrong_sign_rate']):>7}"
+        f"{name:<30}{fig['n']:>5}{pct(fig['coverage']):>7}{pct(fig['intent_rate']):>8}"
+        f"{pct(fig['intent_rate_all']):>8}{pct(fig['wrong_direction_rate']):>7}"
+        f"{pct(fig['wrong_direction_ungated_rate']):>7}{pct(sign['correct_sign_rate']):>7}"
+        f"{pct(sign['wrong_sign_rate']):>7}"
     )
 
 
@@ -369,11 +342,11 @@ def format_intent_report(result: dict[str, Any]) -> str:
         f"ASR: {result.get('asr_engine', '?')}   sentiment: "
         f"{result.get('sentiment_model', '?')}   clips: "
         f"{result['n']}   min_confidence: " + ("none" if gate is None else f"{gate:.2f}"),
-        f"intent right on answered clips: {_pct(result['intent_rate'])}% "
+        f"intent right on answered clips: {pct(result['intent_rate'])}% "
         f"(target >= {100 * TARGET_INTENT_RATE:.0f}%: {verdict}); answered "
         f"{result['answered']} of {result['n']}",
-        f"wrong direction (answered): {_pct(result['wrong_direction_rate'])}% of all clips; "
-        f"heard, gated or not: {_pct(result['wrong_direction_ungated_rate'])}%",
+        f"wrong direction (answered): {pct(result['wrong_direction_rate'])}% of all clips; "
+        f"heard, gated or not: {pct(result['wrong_direction_ungated_rate'])}%",
         "",
         "answ: passed the gate (% of clips); intent: right, % of answered / (all) clips, gated",
         "or not; wrdir: wrong advice answered / (ung) heard, % of all clips; sign, wrong: the",

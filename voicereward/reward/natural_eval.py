@@ -20,10 +20,7 @@ with ``|reward| <`` :data:`NO_VERDICT_LIMIT`; ``feedback_rate`` is the share tha
 
 from __future__ import annotations
 
-import csv
-import io
 import os
-from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -36,7 +33,7 @@ from voicereward.corpora import (
 )
 from voicereward.errors import UserError
 from voicereward.reward import evaluation
-from voicereward.reward.evaluation import DEFAULT_SNRS_DB, Clip
+from voicereward.reward.evaluation import DEFAULT_SNRS_DB, Clip, grouped, pct
 
 NO_VERDICT_LIMIT = 0.5
 """A no-verdict clip (sign 0) is answered rightly by no feedback or ``|reward|`` below this."""
@@ -53,15 +50,7 @@ def first_per_kind(
 ) -> list[NaturalUtterance]:
     """The first ``limit`` utterances of each kind, in corpus order (all when None): a quick
     run that still holds every kind."""
-    if limit is None:
-        return list(utterances)
-    taken: dict[str, int] = defaultdict(int)
-    chosen = []
-    for utterance in utterances:
-        if taken[utterance.kind] < limit:
-            taken[utterance.kind] += 1
-            chosen.append(utterance)
-    return chosen
+    return evaluation.first_per(utterances, lambda u: u.kind, limit)
 
 
 def synthesize_natural(
@@ -87,22 +76,13 @@ def synthesize_natural(
     manifest = tts.write_synthesized_set(
         phrases, out_dir, voices=voices or NATURAL_VOICES[split], snrs_db=snrs_db, seed=seed
     )
-    _add_kinds(manifest, {u.text: u for u in utterances})
+    by_text = {u.text: u for u in utterances}
+    evaluation.add_manifest_columns(
+        manifest,
+        ("kind", "words"),
+        lambda text: {"kind": by_text[text].kind, "words": by_text[text].words},
+    )
     return evaluation.read_manifest(manifest)
-
-
-def _add_kinds(manifest: os.PathLike, by_text: dict[str, NaturalUtterance]) -> None:
-    """Give a synthesized manifest the ``kind`` and ``words`` of each clip's text."""
-    from voicereward.files import write_atomic
-
-    header, _missing, rows = evaluation.read_manifest_table(manifest)
-    text = io.StringIO(newline="")
-    writer = csv.DictWriter(text, fieldnames=[*header, "kind", "words"])
-    writer.writeheader()
-    for row in rows:
-        utterance = by_text[row["text"]]
-        writer.writerow({**row, "kind": utterance.kind, "words": utterance.words})
-    write_atomic(manifest, text.getvalue(), durable=False)
 
 
 def has_kinds(clips: Sequence[Clip]) -> bool:
@@ -133,28 +113,19 @@ def _bucket(clip: Clip) -> str:
     return length_bucket(clip.words) if clip.words else NO_KIND
 
 
-def _grouped(pairs: Sequence[tuple[Clip, Any]], key: Callable[[Clip], str], order=()) -> dict:
-    groups: dict[str, list[tuple[Clip, Any]]] = defaultdict(list)
-    for clip, feedback in pairs:
-        groups[key(clip)].append((clip, feedback))
-    # the given order first, the others as they first come (the corpus's order of kinds)
-    names = [name for name in order if name in groups] + [n for n in groups if n not in order]
-    return {name: groups[name] for name in names}
-
-
 def _one_breakdown(pairs: Sequence[tuple[Clip, Any]]) -> dict[str, Any]:
     verdict = [(c, f) for c, f in pairs if c.label != 0]
     silent = [(c, f) for c, f in pairs if c.label == 0]
     kind = lambda clip: clip.kind or NO_KIND  # noqa: E731
     return {
         "verdict": _verdict_figures(verdict),
-        "by_kind": {k: _verdict_figures(g) for k, g in _grouped(verdict, kind).items()},
+        "by_kind": {k: _verdict_figures(g) for k, g in grouped(verdict, kind).items()},
         "by_length": {
-            b: _verdict_figures(g) for b, g in _grouped(verdict, _bucket, LENGTH_BUCKETS).items()
+            b: _verdict_figures(g) for b, g in grouped(verdict, _bucket, LENGTH_BUCKETS).items()
         },
         "no_verdict": {
             **_no_verdict_figures(silent),
-            "by_kind": {k: _no_verdict_figures(g) for k, g in _grouped(silent, kind).items()},
+            "by_kind": {k: _no_verdict_figures(g) for k, g in grouped(silent, kind).items()},
         },
     }
 
@@ -169,7 +140,7 @@ def breakdown(clips: Sequence[Clip], feedbacks: Sequence[Any]) -> dict[str, Any]
     """
     pairs = list(zip(clips, feedbacks, strict=True))
     result = {"all": _one_breakdown(pairs)}
-    for condition, group in _grouped(pairs, lambda clip: clip.condition, ("clean",)).items():
+    for condition, group in grouped(pairs, lambda clip: clip.condition, ("clean",)).items():
         result[condition] = _one_breakdown(group)
     return result
 
@@ -247,10 +218,6 @@ def evaluate_natural(
 # --- the report ----------------------------------------------------------------------------
 
 
-def _pct(value: float | None) -> str:
-    return "-" if value is None else f"{100 * value:.1f}"
-
-
 GROUP_WIDTH = 23
 
 
@@ -258,8 +225,8 @@ def _cells(fig: dict[str, Any] | None) -> str:
     if not fig or not fig["n"]:
         return " " * GROUP_WIDTH
     return (
-        f"{fig['n']:>5}{_pct(fig['coverage']):>6}{_pct(fig['wrong_sign_rate']):>6}"
-        f"{_pct(fig['abstain_rate']):>6}"
+        f"{fig['n']:>5}{pct(fig['coverage']):>6}{pct(fig['wrong_sign_rate']):>6}"
+        f"{pct(fig['abstain_rate']):>6}"
     )
 
 
@@ -283,7 +250,7 @@ def format_breakdown(result: dict[str, Any]) -> str:
     silent = table["all"]["no_verdict"]
     if silent["n"]:
         shares = ", ".join(
-            f"{g} {_pct(table[g]['no_verdict']['feedback_rate'])}% of {table[g]['no_verdict']['n']}"
+            f"{g} {pct(table[g]['no_verdict']['feedback_rate'])}% of {table[g]['no_verdict']['n']}"
             for g in groups
         )
         lines += [
@@ -292,8 +259,8 @@ def format_breakdown(result: dict[str, Any]) -> str:
         ]
         for kind, fig in silent["by_kind"].items():
             lines.append(
-                f"  {kind:<22}{fig['n']:>5}  {_pct(fig['feedback_rate'])}% given feedback, "
-                f"{_pct(fig['any_reward_rate'])}% any reward"
+                f"  {kind:<22}{fig['n']:>5}  {pct(fig['feedback_rate'])}% given feedback, "
+                f"{pct(fig['any_reward_rate'])}% any reward"
             )
     return "\n".join(lines)
 

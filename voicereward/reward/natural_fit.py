@@ -438,10 +438,9 @@ def add_phrase_distances(records: Sequence[dict[str, Any]]) -> None:
 
 def file_sha256(path: str | os.PathLike) -> str | None:
     """The sha256 of a file (``None`` when it is missing): which sentiment model a fit saw."""
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
-        return None
+    from voicereward.files import file_sha256 as sha256
+
+    return sha256(path) if Path(path).is_file() else None
 
 
 # -- the clip sets of the gate's fit ------------------------------------------------------------

@@ -206,3 +206,18 @@ def decode_sets(codes: torch.Tensor, n_actions: int) -> torch.Tensor:
     single = torch.nn.functional.one_hot(codes.clamp(max=n_actions - 1), n_actions).bool()
     bits = ((codes - n_actions).clamp(min=0)[:, None] >> torch.arange(n_actions)) & 1
     return torch.where((codes < n_actions)[:, None], single, bits.bool())
+
+
+def advised_sets(
+    intent: str | None, advice: str | None, actions: list[int]
+) -> list[frozenset[int] | None] | None:
+    """Each credited step's advised actions (:func:`advised_actions`,
+    read relative to the step's own action) when the feedback is advice (a correction or
+    ``hold``); None for an evaluation, for a feedback logged before intents were read, and
+    for advice outside the vocabulary (learned from as its value: nothing crashes the loop)."""
+    if intent not in ADVICE_INTENTS:
+        return None
+    try:
+        return [advised_actions(intent, advice, action) for action in actions]
+    except UserError:
+        return None

@@ -49,7 +49,7 @@ import numpy as np
 import torch
 
 from voicereward.errors import UserError
-from voicereward.rl.advice import ADVICE_INTENTS, advised_actions
+from voicereward.rl.advice import advised_sets
 from voicereward.rl.credit import DEFAULT_SPEECH_WINDOW, CreditWindow
 from voicereward.rl.dqn import NetworkConfig, QNetwork
 from voicereward.rl.env import ImageConfig, TableBalancingEnv, TableTaskConfig, load_images
@@ -375,17 +375,17 @@ def teach(
                 weights = config.credit.event_weights(np.array([s.end for s in credited]), onset)
                 chosen = [(s, float(w)) for s, w in zip(credited, weights, strict=True) if w > 0]
                 value = float(utterance.value)
-                advised = advice_sets(utterance, [s for s, _ in chosen])
+                actions = [s.action for s, _ in chosen]
+                advised = advised_sets(utterance.intent, utterance.advice, actions)
                 if advised is not None:
                     count_advice(advice_credit, chosen, advised)
                 if chosen and learner is not None:
-                    extra = {} if advised is None else {"advised": advised}
                     learner.feedback(
                         [s.obs for s, _ in chosen],
-                        [s.action for s, _ in chosen],
+                        actions,
                         value,
                         [w for _, w in chosen],
-                        **extra,
+                        advised=advised,
                     )
                 for k, (s, w) in enumerate(chosen):
                     s.feedback += w * shaping_value(value, s.action, advised, k)
@@ -478,18 +478,6 @@ def teach(
         delays=delays,
         advice_credit=advice_credit,
     )
-
-
-def advice_sets(utterance: Any, steps: list[_Step]) -> list[frozenset[int] | None] | None:
-    """Each credited step's advised actions, read relative to its own action, when the
-    utterance is advice (None for an evaluation: the learners then run as they always did)."""
-    intent = getattr(utterance, "intent", None)
-    if intent not in ADVICE_INTENTS:
-        return None
-    try:
-        return [advised_actions(intent, utterance.advice, s.action) for s in steps]
-    except UserError:  # advice out of the vocabulary: learned from as its value, no crash
-        return None
 
 
 def count_advice(

@@ -170,8 +170,7 @@ def asr_confusions(path: str | Path, verdict: frozenset[str]) -> tuple[list[Utte
     """Training utterances from an ASR confusions file's fit rows (see the module doc)."""
     file = Path(path)
     out, skipped = confusion_utterances(file, FIT_PATH, verdict)
-    with file.open(newline="", encoding="utf-8") as handle:
-        rows = sum(1 for _ in csv.DictReader(handle))
+    rows = len(out) + sum(skipped.values())  # every row is used or counted as skipped
     stats = {"file": file.name, "sha256": file_sha256(file), "rows": rows, **skipped}
     return out, stats
 
